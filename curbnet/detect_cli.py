@@ -17,6 +17,8 @@ from .detector import CurbDetector, DetectorConfig
 from .errors import CurbnetInputError
 from .io import load_sequence
 from .io.atomic import atomic_path
+from .sequence_map import SequenceMap
+from .truth import curb_truth
 
 log = logging.getLogger(__name__)
 GEOMETRIC_EXCLUDES = ("registration", "cnn")   # reported apart from the geometric stages
@@ -32,6 +34,8 @@ def add_parser(sub) -> None:
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
     p.add_argument("--threads", type=int, default=2, help="torch threads for the CNN")
+    p.add_argument("--no-map", action="store_true",
+                   help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
     p.set_defaults(func=run_detect)
     b = sub.add_parser("bench", help="median ms per frame for each detector stage, and frames/s")
     b.add_argument("data", type=Path, help="PandaSet sequence folder or organized folder")
@@ -69,10 +73,13 @@ def run_detect(args: argparse.Namespace) -> int:
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
     timings: list[dict[str, float]] = []
     names: list[str] = []
+    seq_map = None if args.no_map else SequenceMap()
     for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=len(seq) < 5):
         if args.labels == "gt" and scan.labels is None:
             raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
         r = det.process(scan)
+        if seq_map is not None:  # truth drawn where the data has labels (the hybrid does not use them)
+            seq_map.add(scan, r, curb_truth(scan) if scan.labels is not None else None)
         with atomic_path(args.out / f"{scan.name}.npz") as tmp:
             with open(tmp, "wb") as fh:
                 np.savez_compressed(fh, curb=r.curb_points.astype(bool), left=r.left, right=r.right,
@@ -81,6 +88,10 @@ def run_detect(args: argparse.Namespace) -> int:
         names.append(scan.name)
     summary = {"data": str(args.data), "labels": args.labels, "frames": len(names), "names": names,
                "median_ms": _median_ms(timings), "config": config_mod.to_dict(cfg)}
+    if seq_map is not None:
+        summary["map"] = seq_map.counts()   # frames with a fit / track per side, points drawn
+        seq_map.save(args.out / "map.png", f"curbnet detect --labels {args.labels}: {args.data.name}, "
+                     f"{len(names)} frames (world frame)")
     with atomic_path(args.out / "summary.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=1))
     med = summary["median_ms"]

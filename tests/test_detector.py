@@ -211,6 +211,7 @@ def test_cli_detect_and_bench_on_an_organized_folder(tmp_path, capsys):
     assert np.isfinite(z["left"]).all() and z["left_tracked"].shape == (3,)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 3 and "features" in summary["median_ms"] and "fitting" in summary["config"]
+    assert (out / "map.png").stat().st_size > 0 and summary["map"]["left"] == 3   # the run's world map
     assert not list(out.glob(".*"))                       # no temporary files left behind
     # The default is the hybrid: RangeNet's classes on the raw scan.
     out_model = tmp_path / "out_model"
