@@ -137,6 +137,15 @@ def cmd_demo(args) -> int:
         print(f"demo: simulated {len(seq)} frames of 'intersection' into {sim_dir}")
         mid = seq[len(seq) // 2]
         steps += render_scan(mid, out, "sim_", sim.read_truth(sim_dir, mid.name).curb)
+        from .detect_cli import detect_sequence, make_detector
+        from .detector import DetectorConfig
+        cfg = DetectorConfig()
+        summary = detect_sequence(seq, make_detector("model", cfg, None, 2), out / "detect", "model", cfg, str(sim_dir))
+        fits = summary["map"]
+        print(f"demo: the hybrid detector (RangeNet + geometric stages, no labels used) on it: "
+              f"left fit in {fits['left']}, right in {fits['right']} of {summary['frames']} frames, "
+              f"{summary['median_ms']['total']:.0f} ms/frame median")
+        steps.append(out / "detect" / "map.png")
     real = data_root() / "pandaset" / "002"
     if real.is_dir():
         scan = load_sequence(real)[30]

@@ -67,35 +67,44 @@ def _median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
     return med
 
 
-def run_detect(args: argparse.Namespace) -> int:
-    cfg = config_mod.load(DetectorConfig, args.config)
-    seq = load_sequence(args.data)
-    det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
+def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True) -> dict:
+    """Run `det` over every frame of `seq`: OUT/<frame>.npz, OUT/summary.json and OUT/map.png.
+
+    Returns the summary (frames, names, median ms per stage, map counts, the resolved config).
+    """
     timings: list[dict[str, float]] = []
     names: list[str] = []
-    seq_map = None if args.no_map else SequenceMap()
+    seq_map = SequenceMap() if with_map else None
     for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=len(seq) < 5):
-        if args.labels == "gt" and scan.labels is None:
+        if labels == "gt" and scan.labels is None:
             raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
         r = det.process(scan)
         if seq_map is not None:  # truth drawn where the data has labels (the hybrid does not use them)
             seq_map.add(scan, r, curb_truth(scan) if scan.labels is not None else None)
-        with atomic_path(args.out / f"{scan.name}.npz") as tmp:
+        with atomic_path(out / f"{scan.name}.npz") as tmp:
             with open(tmp, "wb") as fh:
                 np.savez_compressed(fh, curb=r.curb_points.astype(bool), left=r.left, right=r.right,
                                     left_tracked=r.left_tracked, right_tracked=r.right_tracked)
         timings.append(r.timings)
         names.append(scan.name)
-    summary = {"data": str(args.data), "labels": args.labels, "frames": len(names), "names": names,
-               "median_ms": _median_ms(timings), "config": config_mod.to_dict(cfg)}
+    summary = {"data": data_name, "labels": labels, "frames": len(names), "names": names,
+               "median_ms": _median_ms(timings), "config": config_mod.to_dict(config)}
     if seq_map is not None:
         summary["map"] = seq_map.counts()   # frames with a fit / track per side, points drawn
-        seq_map.save(args.out / "map.png", f"curbnet detect --labels {args.labels}: {args.data.name}, "
+        seq_map.save(out / "map.png", f"curbnet detect --labels {labels}: {Path(data_name).name}, "
                      f"{len(names)} frames (world frame)")
-    with atomic_path(args.out / "summary.json") as tmp:
+    with atomic_path(out / "summary.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def run_detect(args: argparse.Namespace) -> int:
+    cfg = config_mod.load(DetectorConfig, args.config)
+    seq = load_sequence(args.data)
+    det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
+    summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data), not args.no_map)
     med = summary["median_ms"]
-    print(f"{len(names)} frames -> {args.out} (median {med['geometric']:.1f} ms geometric, "
+    print(f"{summary['frames']} frames -> {args.out} (median {med['geometric']:.1f} ms geometric, "
           f"{med.get('registration', float('nan')):.1f} ms registration"
           + (f", {med['cnn']:.1f} ms CNN" if "cnn" in med else "") + ")")
     return 0
