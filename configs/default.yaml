@@ -84,9 +84,12 @@ tracking:  # TrackConfig (curbnet.tracking)
   init_std: [0.002, 0.02, 0.1]  # initial state std of a, b, c; rates start at 0
   gate_m: 0.5  # m, a fit farther than this from the prediction (max |dy| over 0..gate_x ahead) is an outlier
   gate_x: 20.0  # m, ahead of the ego over which the gate compares curves
-  max_misses: 3  # frames without a usable fit before the side is dropped
+  max_misses: 3  # frames without a usable fit before the side is dropped...
+  max_coast: 10  # ...or, while this frame's candidates still lie on the predicted curve (support), this many (a curb glimpsed between parked cars keeps its track)
   pause_after: 3  # frames in a row with more roads ahead than behind: pause
   resume_after: 2  # frames in a row without: resume
 queue_frames: 5  # frames, candidate points of this many recent frames are fitted
 max_gap_s: 0.15  # s, a longer time step between frames resets queue and tracker
 fit_band_m: 0.15  # m, on-road cells this close (in y) to a fitted curb, within its inliers' x span, are curb too (rings running along a curb; 0: off)
+support_m: 0.15  # m, a tracked side without a fit is supported by this frame's candidates this close to its predicted curve...
+support_points: 3  # ...at least this many

@@ -42,6 +42,8 @@ class DetectorConfig:
     max_gap_s: float = 0.15        # s, a longer time step between frames resets queue and tracker
     fit_band_m: float = 0.15       # m, on-road cells this close (in y) to a fitted curb, within its
                                    # inliers' x span, are curb too (rings running along a curb; 0: off)
+    support_m: float = 0.15        # m, a tracked side without a fit is supported by this frame's
+    support_points: int = 3        # candidates this close to its predicted curve, at least this many
 
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
@@ -153,9 +155,11 @@ class CurbDetector:
         near = (np.abs(pts[:, 1]) <= cfg.fitting.max_lateral) & (pts[:, 0] >= cfg.fitting.min_x)
         cur = np.zeros(pts.shape[0], dtype=bool)
         cur[-cand_xyz.shape[0]:] = cand_xyz.shape[0] > 0                   # the current frame's points
-        fits, inliers = {}, {}
+        fits, inliers, support = {}, {}, {}
         for side, mask in (("left", is_left & near), ("right", ~is_left & near)):
             track = getattr(self.tracker, side).kf
+            support[side] = track is not None and int(np.sum(
+                cur & mask & (np.abs(pts[:, 1] - np.polyval(track.x[:3, 0], pts[:, 0])) <= cfg.support_m))) >= cfg.support_points
             if track is not None and cfg.fitting.track_window > 0:
                 # While a side is tracked, its fit searches near the track only; a track that
                 # finds nothing there for max_misses frames is dropped and the search opens again.
@@ -173,7 +177,8 @@ class CurbDetector:
             curb = curb | self._near_fits(scan.xyz, on_road, fits, inliers)
         lap("fitting")
 
-        lt, rt, state = self.tracker.step(fits["left"], fits["right"], n_ahead, n_behind)
+        lt, rt, state = self.tracker.step(fits["left"], fits["right"], n_ahead, n_behind,
+                                          (support["left"], support["right"]))
         lap("tracking")
         curb_points = scan.to_points(curb, fill=False)                     # (N,) bool per input point
         lap("output")

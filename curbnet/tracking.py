@@ -31,7 +31,10 @@ class TrackConfig:
     gate_m: float = 0.5                          # m, a fit farther than this from the prediction (max |dy|
                                                  # over 0..gate_x ahead) is an outlier
     gate_x: float = 20.0                         # m, ahead of the ego over which the gate compares curves
-    max_misses: int = 3                          # frames without a usable fit before the side is dropped
+    max_misses: int = 3                          # frames without a usable fit before the side is dropped...
+    max_coast: int = 10                          # ...or, while this frame's candidates still lie on the
+                                                 # predicted curve (`support`), this many (a curb glimpsed
+                                                 # between parked cars keeps its track)
     pause_after: int = 3                         # frames in a row with more roads ahead than behind: pause
     resume_after: int = 2                        # frames in a row without: resume
 
@@ -46,7 +49,8 @@ class SideTrack:
     def __init__(self, cfg: TrackConfig):
         self.cfg = cfg
         self.kf: KalmanFilter | None = None
-        self.misses = 0
+        self.misses = 0        # frames in a row without a fit
+        self.unsupported = 0   # of those, in a row without candidates on the predicted curve
 
     def _new_filter(self, z: np.ndarray) -> KalmanFilter:
         cfg = self.cfg
@@ -64,7 +68,7 @@ class SideTrack:
         return kf
 
     def reset(self) -> None:
-        self.kf, self.misses = None, 0
+        self.kf, self.misses, self.unsupported = None, 0, 0
 
     def move(self, T: np.ndarray) -> None:
         """Carry the tracked curve into the next sensor frame by the (4, 4) rigid motion T
@@ -77,25 +81,34 @@ class SideTrack:
         moved = pts @ T[:3, :3].T + T[:3, 3]                                      # (9, 3) m, current frame
         self.kf.x[:3, 0] = np.polyfit(moved[:, 0], moved[:, 1], 2)
 
-    def step(self, fit: np.ndarray) -> np.ndarray:
-        """Advance one frame; returns the tracked (a, b, c), NaN when the side is not tracked."""
+    def step(self, fit: np.ndarray, supported: bool = False) -> np.ndarray:
+        """Advance one frame; returns the tracked (a, b, c), NaN when the side is not tracked.
+
+        supported: without a fit, this frame still has curb candidates on the predicted curve, too
+        few for a fit of their own; the side then coasts up to max_coast frames instead of max_misses.
+        """
         have = bool(np.isfinite(fit).all())
         if self.kf is None:
             if not have:
                 return NOT_TRACKING.copy()
-            self.kf, self.misses = self._new_filter(np.asarray(fit, float)), 0
+            self.kf, self.misses, self.unsupported = self._new_filter(np.asarray(fit, float)), 0, 0
             return np.asarray(fit, float).copy()
         self.kf.predict()
         xs = np.linspace(0.0, self.cfg.gate_x, 5)                 # (5,) m ahead
         if have and np.abs(np.polyval(fit, xs) - np.polyval(self.kf.x[:3, 0], xs)).max() <= self.cfg.gate_m:
             self.kf.update(np.asarray(fit, float).reshape(3, 1))  # filterpy 2.0 wants (dim_z, 1)
-            self.misses = 0
+            self.misses = self.unsupported = 0
         else:
             self.misses += 1
+            # A fit that disagrees with the track is evidence against it, whatever lies on the curve.
+            self.unsupported = 0 if supported and not have else self.unsupported + 1
             self.kf.x[3:] = 0.0   # coast without the rates: a lost curb must not run away
-            if self.misses > self.cfg.max_misses:
-                log.info("curb track lost after %d frames without a fit", self.misses)
+            if self.unsupported > self.cfg.max_misses or self.misses > self.cfg.max_coast:
+                log.info("curb track lost after %d frames without a matching fit", self.misses)
                 self.reset()
+                if have:  # the fits that outvoted the track start the new one
+                    self.kf = self._new_filter(np.asarray(fit, float))
+                    return np.asarray(fit, float).copy()
                 return NOT_TRACKING.copy()
         return self.kf.x[:3, 0].copy()
 
@@ -120,9 +133,11 @@ class CurbTracker:
         self.state = IDLE
         self.streak = 0
 
-    def step(self, left_fit: np.ndarray, right_fit: np.ndarray, n_ahead: int, n_behind: int
-             ) -> tuple[np.ndarray, np.ndarray, str]:
-        """Returns tracked left (3,), right (3,) and the state: idle, tracking or paused."""
+    def step(self, left_fit: np.ndarray, right_fit: np.ndarray, n_ahead: int, n_behind: int,
+             supported: tuple[bool, bool] = (False, False)) -> tuple[np.ndarray, np.ndarray, str]:
+        """Returns tracked left (3,), right (3,) and the state: idle, tracking or paused.
+
+        supported: per side (left, right), see `SideTrack.step`."""
         # Hysteresis: one flickering frame of the beam model neither pauses nor resumes.
         crossing = n_ahead > n_behind
         self.streak = self.streak + 1 if crossing != (self.state == PAUSED) else 0
@@ -136,6 +151,6 @@ class CurbTracker:
             self.state, self.streak = IDLE, 0
         if self.state == PAUSED:
             return NOT_TRACKING.copy(), NOT_TRACKING.copy(), self.state
-        lt, rt = self.left.step(left_fit), self.right.step(right_fit)
+        lt, rt = self.left.step(left_fit, supported[0]), self.right.step(right_fit, supported[1])
         self.state = TRACKING if np.isfinite(lt).all() or np.isfinite(rt).all() else IDLE
         return lt, rt, self.state

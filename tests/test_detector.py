@@ -139,38 +139,44 @@ def _visible(scan, truth, line, min_cells=20, min_span=5.0):
     return len(near) >= min_cells and np.ptp(near[:, 0]) >= min_span
 
 
-def _sim_errors(scenario, frames=20):
-    """Fit errors (m, inf: no fit) of the side-frames whose curb is visible, and the tracker states."""
+def _sim_errors(scenario, frames=20, seed=0):
+    """Fit and tracked-curve errors (m, inf: none) of the side-frames whose curb is visible, and
+    the tracker states."""
     sim = pytest.importorskip("curbnet.sim")
     det = CurbDetector()
-    errs, states = [], []
-    for scan, truth in sim.simulate(scenario, frames, 0):
+    errs, tracked, states = [], [], []
+    for scan, truth in sim.simulate(scenario, frames, seed):
         r = det.process(scan)
         states.append(r.tracking)
-        for coef, line in ((r.left, truth.left), (r.right, truth.right)):
+        for coef, coef_t, line in ((r.left, r.left_tracked, truth.left), (r.right, r.right_tracked, truth.right)):
             e = _max_err(coef, line)
             if e is not None and _visible(scan, truth, line):
                 errs.append(e)
-    return np.array(errs), states
+                tracked.append(_max_err(coef_t, line))
+    return np.array(errs), np.array(tracked), states
 
 
 # Measured (seed 0, 30 frames) over the side-frames whose curb is visible 0-20 m ahead: the
-# fraction with a fit, and of those fits the fraction within 0.15 m. straight 100% / 98%, curve
-# 100% / 100%, parked-cars 67% / 95%. Parked-cars misses the issue's aim on coverage: where cars
-# leave only short gaps, the rings near the ego cross the left curb a few times at shallow angles
-# and too few points support a fit; its fit rate is asserted at the measured level (a guard).
-SIM_LEVELS = {"straight": (0.95, 0.9), "curve": (0.95, 0.9), "parked-cars": (0.65, 0.9)}
+# fraction with a fit, and of those the fraction within 0.15 m; then the same for the tracked
+# curve. straight 100% / 98%, tracked 100% / 98%; curve 100% / 100%, 100% / 100%; parked-cars
+# 67% / 95%, tracked 93% / 100%. Where parked cars leave only short gaps, the rings cross the
+# curb a few times and too few points support a fit of that frame; the track coasts through
+# them while those few points still lie on its curve (TrackConfig.max_coast).
+SIM_LEVELS = {"straight": (0.95, 0.9, 0.95, 0.9), "curve": (0.95, 0.9, 0.95, 0.9),
+              "parked-cars": (0.65, 0.9, 0.9, 0.95)}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", list(SIM_LEVELS))
 def test_sim_fits_recover_curb_within_15cm(scenario):
-    errs, _ = _sim_errors(scenario, 30)
-    fit_rate, within = SIM_LEVELS[scenario]
+    errs, tracked, _ = _sim_errors(scenario, 30)
+    fit_rate, within, track_rate, track_within = SIM_LEVELS[scenario]
     assert errs.size >= 25
-    fitted = np.isfinite(errs)
+    fitted, kept = np.isfinite(errs), np.isfinite(tracked)
     assert fitted.mean() >= fit_rate, np.round(errs, 3)
     assert np.mean(errs[fitted] <= 0.15) >= within, np.round(errs, 3)
+    assert kept.mean() >= track_rate, np.round(tracked, 3)
+    assert np.mean(tracked[kept] <= 0.15) >= track_within, np.round(tracked, 3)
 
 
 def test_default_yaml_matches_the_dataclass_defaults():
@@ -189,7 +195,7 @@ def test_default_yaml_matches_the_dataclass_defaults():
 
 @pytest.mark.slow
 def test_sim_intersection_pauses_and_resumes():
-    _, states = _sim_errors("intersection", 45)   # the ego reaches the crossing at ~frame 35
+    _, _, states = _sim_errors("intersection", 45)   # the ego reaches the crossing at ~frame 35
     assert "paused" in states, states
     first = states.index("paused")
     assert "tracking" in states[:first] and "tracking" in states[first:], states

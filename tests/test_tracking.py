@@ -25,6 +25,22 @@ def test_misses_then_drop():
     assert t.kf is None
 
 
+def test_support_extends_coasting_but_a_disagreeing_fit_does_not():
+    none = np.full(3, np.nan)
+    t = SideTrack(TrackConfig(max_misses=2, max_coast=5))
+    t.step(np.array([0, 0, 5.0]))
+    for _ in range(5):                                          # supported: coasts past max_misses
+        assert np.isfinite(t.step(none, supported=True)).all()
+    assert np.isnan(t.step(none, supported=True)).all()         # ...but not past max_coast
+    t = SideTrack(TrackConfig(max_misses=2, max_coast=5))
+    t.step(np.array([0, 0, 5.0]))
+    other = np.array([0, 0, 8.0])                               # 3 m away: gated out each frame
+    for _ in range(2):
+        assert abs(t.step(other, supported=True)[2] - 5.0) < 0.1
+    out = t.step(other, supported=True)                         # outvoted: the new curb takes over
+    assert np.allclose(out, other) and abs(t.kf.x[2, 0] - 8.0) < 1e-9
+
+
 def test_pauses_at_intersections_and_resumes(caplog):
     tr = CurbTracker(TrackConfig(pause_after=2, resume_after=2))
     fit = np.array([0, 0, 5.0])
