@@ -18,12 +18,17 @@ class HybridDetector:
     config : the geometric stages' config (defaults as in configs/default.yaml)
     checkpoint : a RangeNet checkpoint; None takes the one shipped in curbnet/weights/
     use_score : False keeps the CNN's classes but not its curb score (an ablation)
+    predictor : a ready `LabelPredictor` (or anything with `.predict(scan)`); then `checkpoint`
+        and `predictor_options` are not used
+    predictor_options : keyword arguments of `LabelPredictor` (precision, threads,
+        skip_above_deg); by default rows above the horizon are skipped and bfloat16 runs where the
+        CPU has AMX (see curbnet.model.predict)
     """
 
     def __init__(self, config: DetectorConfig | None = None, checkpoint: str | Path | None = None,
-                 use_score: bool = True, predictor=None):
+                 use_score: bool = True, predictor=None, **predictor_options):
         from .model.predict import LabelPredictor  # torch loads only when the hybrid is used
-        self.predictor = predictor or LabelPredictor.from_checkpoint(checkpoint)
+        self.predictor = predictor or LabelPredictor.from_checkpoint(checkpoint, **predictor_options)
         self.detector = CurbDetector(config)
         self.use_score = use_score
 

@@ -42,3 +42,9 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(CurbnetInputError, match="bad.pt"):
         HybridDetector(checkpoint=bad)
+
+
+def test_predictor_options_reach_the_predictor():
+    from curbnet.hybrid import HybridDetector
+    det = HybridDetector(precision="fp32", skip_above_deg=None)
+    assert det.predictor.precision == "fp32" and det.predictor.skip_above_deg is None

@@ -295,3 +295,125 @@ def test_scan_to_tensor_matches_normalize():
     t = scan_to_tensor(scan, stats)
     assert t.shape == (6, 16, 64)
     np.testing.assert_allclose(t.numpy(), normalize(raw_channels(scan), stats), atol=1e-5)
+
+
+def _random_bn_net(widths=(8, 12, 16), blocks=(0, 1, 1)) -> RangeNet:
+    """A small RangeNet whose batch norms hold non-trivial statistics, in eval mode."""
+    torch.manual_seed(0)
+    net = RangeNet(widths=widths, blocks=blocks)
+    net.train()
+    for _ in range(3):
+        net(torch.randn(2, 6, 8, 64))
+    return net.eval()
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_inference_net_matches_rangenet(fused):
+    """Same function as RangeNet.forward: NHWC logits, every decoder level, residual blocks."""
+    from curbnet.model.infer import InferenceNet
+    net = _random_bn_net()
+    x = torch.randn(1, 6, 5, 64)
+    with torch.no_grad():
+        ref = net(x)[0].permute(1, 2, 0)                                # (H, W, K+1)
+    fast = InferenceNet(net, fused=fused)
+    assert fast.fused == fused
+    out = fast(x)
+    assert out.shape == (5, 64, NUM_CLASSES + 1) and out.dtype == torch.float32
+    torch.testing.assert_close(out, ref, atol=1e-4, rtol=1e-4)
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules())  # the original is left alone
+
+
+def test_inference_net_bf16_close_to_fp32():
+    from curbnet.model.infer import InferenceNet
+    net = _random_bn_net()
+    x = torch.randn(1, 6, 5, 64)
+    ref = InferenceNet(net)(x)
+    out = InferenceNet(net, torch.bfloat16)(x)
+    assert out.dtype == torch.float32
+    assert (out - ref).abs().max() < 0.05 * ref.abs().max() + 0.05
+
+
+def test_first_row_below_skips_rows_above_the_horizon():
+    from curbnet.model.inputs import first_row_below
+    scan, _ = tiny_scan(0)                       # elevations 2, 0.53, -0.93, ... deg
+    assert first_row_below(scan, 0.1) == 2
+    assert first_row_below(scan, 1.0) == 1
+    assert first_row_below(scan, 5.0) == 0
+    # rows without any return at the top are skipped too; a scan without returns skips all
+    empty_top = Scan(scan.xyz, scan.intensity, scan.valid & (np.arange(16) >= 4)[:, None])
+    assert first_row_below(empty_top, 5.0) == 4
+    none = Scan(np.zeros_like(scan.xyz), scan.intensity, np.zeros_like(scan.valid))
+    assert first_row_below(none, 0.1) == 16
+    # the Pandar64 beams: rows 0-16 look above +0.1 deg, row 17 is at 0.0 deg
+    el = np.deg2rad(pandar64.ELEVATION_DEG)[:, None]
+    xyz = np.stack([20 * np.cos(el) * np.ones((1, 32)), np.zeros((64, 32)), 20 * np.sin(el) * np.ones((1, 32))], -1)
+    p64 = Scan(xyz.astype(np.float32), np.zeros((64, 32), np.float32), np.ones((64, 32), bool))
+    assert first_row_below(p64, 0.1) == 17
+
+
+def test_scan_to_tensor_rows_and_garbage_in_invalid_cells():
+    from curbnet.model.inputs import scan_to_tensor
+    scan, _ = tiny_scan(7)
+    stats = compute_stats([raw_channels(scan)])
+    ref = normalize(raw_channels(scan), stats)                           # (C, H, W)
+    dirty = scan.xyz.copy()
+    dirty[~scan.valid] = np.nan                                          # allowed in cells without a return
+    inten = np.where(scan.valid, scan.intensity, 1e6).astype(np.float32)
+    t = scan_to_tensor(Scan(dirty, inten, scan.valid), stats, first_row=3)
+    assert t.shape == (6, 13, 64) and torch.isfinite(t).all()
+    np.testing.assert_allclose(t.numpy(), ref[:, 3:], atol=1e-5)
+
+
+def test_predict_skipped_rows_and_crop(tmp_path):
+    """Rows above the horizon: Unlabelled where valid, 0 where not, score 0; the rest equals the
+    reference RangeNet (eager, float32) run on the normalized rows below."""
+    from curbnet.model.inputs import decode
+    path, stats = _saved(tmp_path)
+    scan, _ = tiny_scan(8)
+    pred = LabelPredictor.from_checkpoint(path, precision="fp32")
+    r0 = pred.first_row(scan)
+    assert r0 == 2
+    labels, curb = pred.predict(scan)
+    top = scan.valid[:r0]
+    assert np.all(labels[:r0][top] == 1) and np.all(labels[:r0][~top] == 0) and np.all(curb[:r0] == 0)
+    x = torch.from_numpy(normalize(raw_channels(scan), stats)[:, r0:])[None]
+    with torch.no_grad():
+        want_labels, want_curb = decode(pred.model(x)[0], scan.valid[r0:])
+    np.testing.assert_array_equal(labels[r0:], want_labels)
+    np.testing.assert_allclose(curb[r0:], want_curb, atol=1e-5)
+    every = LabelPredictor.from_checkpoint(path, precision="fp32", skip_above_deg=None)
+    assert every.first_row(scan) == 0
+    assert np.all(every.predict(scan)[0][scan.valid] >= 1)
+
+
+def test_predict_without_rows_to_run(tmp_path):
+    path, _ = _saved(tmp_path)
+    scan, _ = tiny_scan(9)
+    pred = LabelPredictor.from_checkpoint(path, skip_above_deg=-90.0)   # every row is "above"
+    labels, curb = pred.predict(scan)
+    assert np.all(labels == np.where(scan.valid, 1, 0)) and not curb.any()
+
+
+def test_predictor_options(tmp_path):
+    path, _ = _saved(tmp_path)
+    with pytest.raises(CurbnetInputError, match="precision"):
+        LabelPredictor.from_checkpoint(path, precision="fp16")
+    with pytest.raises(CurbnetInputError, match="threads"):
+        LabelPredictor.from_checkpoint(path, threads=0)
+    before = torch.get_num_threads()
+    other = 1 if before != 1 else 2
+    pred = LabelPredictor.from_checkpoint(path, threads=other)
+    pred.predict(tiny_scan(10)[0])
+    assert torch.get_num_threads() == before                  # set for the forward only
+    assert LabelPredictor.from_checkpoint(path).precision in ("fp32", "bf16")
+
+
+def test_shipped_checkpoint_bf16_agrees_with_fp32():
+    """bfloat16 changes the shipped network's classes on very few cells of a simulated street."""
+    from curbnet.sim import simulate
+    scan, _ = next(iter(simulate("straight", 1, seed=3)))
+    f32 = LabelPredictor.from_checkpoint(precision="fp32").predict(scan)
+    b16 = LabelPredictor.from_checkpoint(precision="bf16").predict(scan)
+    v = scan.valid
+    assert (f32[0] == b16[0])[v].mean() > 0.98
+    assert np.abs(f32[1] - b16[1]).max() < 0.1

@@ -88,7 +88,7 @@ def evaluate_pandaset(root, frames: str = "50-79", checkpoint=None) -> dict:
     from ..truth import curb_truth
     from .data import parse_frames
     from .predict import LabelPredictor
-    pred = LabelPredictor.from_checkpoint(checkpoint)
+    pred = LabelPredictor.from_checkpoint(checkpoint, skip_above_deg=None)  # score the network on every row
     seq = PandasetSequence(root)
     want = set(parse_frames(frames))
     scans = (seq[i] for i, p in enumerate(seq.frame_paths) if seq.frame_index(p) in want)

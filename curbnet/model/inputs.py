@@ -96,22 +96,51 @@ def denormalize(norm: np.ndarray, stats: NormStats) -> np.ndarray:
     return out.astype(np.float32, copy=False)
 
 
-def scan_to_tensor(scan: Scan, stats: NormStats) -> torch.Tensor:
-    """(C, H, W) float32 normalized network input of one scan, channels-last in memory.
+def first_row_below(scan: Scan, max_elevation_deg: float, col_step: int = 8) -> int:
+    """Index of the first row whose returns mostly lie at or below `max_elevation_deg`.
 
-    Same values as `normalize(raw_channels(scan))`, built cell-major in one buffer so the network
-    gets its channels_last layout without another copy.
+    Rows are highest beam first, so every row before it looks above that elevation (or has no
+    return at all). Measured on every `col_step`-th column of the scan itself, so it holds for any
+    sensor and mounting; returns H when no row qualifies.
+    """
+    xyz = scan.xyz[:, ::col_step]                                      # (H, W / step, 3) m, sensor frame
+    v = scan.valid[:, ::col_step]                                      # (H, W / step) bool
+    with np.errstate(invalid="ignore"):                                # invalid cells may hold anything
+        up = xyz[..., 2] > np.float32(np.tan(np.radians(max_elevation_deg))) * np.hypot(xyz[..., 0], xyz[..., 1])
+    n = v.sum(1)                                                       # (H,) returns per row
+    low = (n > 0) & (2 * (up & v).sum(1) <= n)                         # (H,) bool, mostly at or below
+    return int(np.argmax(low)) if low.any() else scan.shape[0]
+
+
+def scan_to_tensor(scan: Scan, stats: NormStats, first_row: int = 0, out: torch.Tensor | None = None) -> torch.Tensor:
+    """(C, H - first_row, W) float32 normalized network input of rows first_row.., channels-last in memory.
+
+    Same values as `normalize(raw_channels(scan))[:, first_row:]`, built cell-major in one buffer
+    so the network gets its channels_last layout without another copy. The per-channel scale and
+    shift run over whole rows (the channel vectors tiled W times): torch broadcasts a length-6
+    inner axis slowly. Invalid cells are overwritten, not multiplied, so whatever they hold
+    (even NaN) does not leak in.
+
+    out : optional (H - first_row, W, C) float32 contiguous buffer to build into (reused by
+        `LabelPredictor`); the result is a view of it.
     """
     h, w = scan.shape
-    buf = np.empty((h, w, len(CHANNELS)), np.float32)                  # (H, W, C) cell-major
-    buf[..., :3] = scan.xyz
-    np.sqrt(np.einsum("hwc,hwc->hw", scan.xyz, scan.xyz), out=buf[..., 3])
-    buf[..., 4] = scan.intensity
-    buf[..., 5] = scan.valid
-    buf -= np.asarray(stats.mean, np.float32)
-    buf *= 1.0 / np.asarray(stats.std, np.float32)
-    buf[..., :5] *= scan.valid[..., None]
-    return torch.from_numpy(buf).permute(2, 0, 1)
+    h -= first_row
+    c = len(CHANNELS)
+    buf = torch.empty((h, w, c)) if out is None else out                 # (h, W, C) cell-major
+    xyz = torch.from_numpy(scan.xyz[first_row:])                           # (h, W, 3) m, sensor frame
+    valid = torch.from_numpy(scan.valid[first_row:])                       # (h, W) bool
+    rng = torch.linalg.vector_norm(xyz, dim=-1, keepdim=True)               # (h, W, 1) m
+    torch.cat([xyz, rng, torch.from_numpy(scan.intensity[first_row:])[..., None], valid[..., None]], -1, out=buf)
+    mean = np.asarray(stats.mean, np.float32)
+    scale = (1.0 / np.asarray(stats.std, np.float32)).astype(np.float32)    # (C,)
+    shift = -mean * scale                                                   # (C,)
+    rows = buf.view(h, w * c)
+    torch.addcmul(torch.from_numpy(np.tile(shift, w)), rows, torch.from_numpy(np.tile(scale, w)), out=rows)
+    fill = np.zeros(c, np.float32)                                          # invalid: 0, valid channel (0 - mean) / std
+    fill[-1] = shift[-1]
+    buf[~valid] = torch.from_numpy(fill)
+    return buf.permute(2, 0, 1)
 
 
 def decode(logits: torch.Tensor, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,9 +149,31 @@ def decode(logits: torch.Tensor, valid: np.ndarray) -> tuple[np.ndarray, np.ndar
     Returns labels (H, W) uint8 curbnet ids 1..K, 0 where invalid, and curb probability
     (H, W) float32 in [0, 1], 0 where invalid.
     """
-    hwk = logits.permute(1, 2, 0)                                      # (H, W, K+1): contiguous for channels_last logits
-    labels = (hwk[..., :-1].max(-1).indices + 1).to(torch.uint8).numpy()  # (H, W) ids; max() is faster than argmax() here
-    curb = torch.sigmoid(hwk[..., -1]).numpy()                         # (H, W) probability
-    labels = np.where(valid, labels, np.uint8(0))
-    curb = np.where(valid, curb, np.float32(0)).astype(np.float32, copy=False)
+    return decode_rows(logits.permute(1, 2, 0), valid)
+
+
+def decode_rows(hwk: torch.Tensor, valid: np.ndarray, first_row: int = 0,
+                skipped_label: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Class ids and curb probability of a whole scan from the logits of its rows first_row.. .
+
+    Parameters
+    ----------
+    hwk : (H - first_row, W, K+1) float logits, cell-major (the network's NHWC output)
+    valid : (H, W) bool
+    first_row : rows above it were not run; their valid cells get `skipped_label`, curb 0
+    skipped_label : curbnet id of valid cells in skipped rows (default 1, Unlabelled)
+
+    Returns labels (H, W) uint8, 0 where invalid, and curb probability (H, W) float32, 0 where invalid.
+    """
+    h, w = valid.shape
+    labels = np.zeros((h, w), np.uint8)                                 # (H, W) curbnet ids
+    curb = np.zeros((h, w), np.float32)                                 # (H, W) probability
+    labels[:first_row] = valid[:first_row] * np.uint8(skipped_label)
+    if first_row >= h:
+        return labels, curb
+    v = valid[first_row:]                                               # (h, W) bool
+    ids = hwk[..., :-1].max(-1).indices                                 # (h, W) int64; max() beats argmax() here
+    labels[first_row:] = (ids + 1).to(torch.uint8).numpy() * v
+    torch.sigmoid(hwk[..., -1], out=torch.from_numpy(curb[first_row:]))
+    curb[first_row:][~v] = 0
     return labels, curb

@@ -1,45 +1,105 @@
 """LabelPredictor: per-cell classes and curb probability for a raw scan, from a shipped checkpoint.
 
-Inference only: plain torch, no Lightning. BatchNorm is folded into the convolutions, the tensors
-are channels_last and autograd is off, which together roughly halve the CPU time of a forward pass.
+Inference only: plain torch, no Lightning. The forward is `infer.InferenceNet` (BatchNorm folded,
+channels-last, fused ops; bfloat16 on CPUs with AMX). Besides that forward:
+
+- Rows that look above the horizon are not run. Rows come highest beam first; the leading rows
+  whose returns mostly lie above `skip_above_deg` (measured on the scan) cannot see the road
+  from a roof-mounted sensor: a beam at +0.1 deg from 1.9 m meets the road within 30 m only
+  where the road climbs 1.95 m (6.5 %) over those 30 m relative to the sensor. On the Pandar64
+  that is rows 0-16 (+14.9 .. +0.17 deg), 27 % of the cells; row 17 (0.0 deg) is run. Their valid
+  cells get Unlabelled, which is off-road, so to the detector they stay what they are (obstacles
+  for the road angles, off-road points for registration), and curb score 0. RangeNet downsamples
+  width only, so a row crop is a legal input (it was trained on crops).
+- The input buffer is reused between frames; normalize and decode are a few whole-array torch ops.
+
+A predictor is not thread-safe (it reuses its input buffer): use one per thread.
 """
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .. import pandar64
+from .. import classes, pandar64
 from ..errors import CurbnetInputError
 from ..scan import Scan
 from .checkpoint import load_checkpoint
-from .inputs import NormStats, decode, scan_to_tensor
+from .infer import InferenceNet, bf16_is_fast
+from .inputs import CHANNELS, NormStats, decode_rows, first_row_below, scan_to_tensor
 from .net import fuse_bn
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "weights" / "rangenet.pt"
+SKIP_ABOVE_DEG = 0.1      # deg, sensor frame: leading rows looking higher are not run (see the module docstring)
+SKIPPED_LABEL = classes.UNLABELLED
+PRECISIONS = ("auto", "fp32", "bf16")
 
 
 class LabelPredictor:
-    """Runs RangeNet on scans. Build with `from_checkpoint`; call `predict(scan)`."""
+    """Runs RangeNet on scans. Build with `from_checkpoint`; call `predict(scan)`.
 
-    def __init__(self, model: torch.nn.Module, stats: NormStats, info: dict | None = None):
-        self.model = fuse_bn(model.eval()).to(memory_format=torch.channels_last)
+    Parameters
+    ----------
+    model : a RangeNet (BatchNorm is folded in place)
+    stats : the input normalization it was trained with
+    info : checkpoint metadata, kept for reference
+    skip_above_deg : leading rows whose returns mostly lie above this elevation (deg, sensor frame)
+        are not run and come out Unlabelled with curb score 0; None runs every row
+    precision : "fp32"; "bf16" (bfloat16 convolutions: ~3x faster on CPUs with AMX, slower on
+        others; on PandaSet 002 test frames 99.8 % of the classes equal fp32's, mIoU and curb
+        scores unchanged to 3 decimals); "auto" picks bf16 where the CPU has AMX, else fp32
+    threads : torch intra-op threads for the forward (set for the call, then restored); None
+        leaves torch's process-wide setting alone. On a machine whose cores are busy with other
+        work, 1 thread is far safer than 2: waiting OpenMP threads stall every layer.
+    """
+
+    def __init__(self, model: torch.nn.Module, stats: NormStats, info: dict | None = None,
+                 skip_above_deg: float | None = SKIP_ABOVE_DEG, precision: str = "auto",
+                 threads: int | None = None):
+        if precision not in PRECISIONS:
+            raise CurbnetInputError("predictor", f"precision must be one of {PRECISIONS}, got {precision!r}")
+        if threads is not None and threads < 1:
+            raise CurbnetInputError("predictor", f"threads must be >= 1 or None, got {threads}")
+        self.model = fuse_bn(model.eval()).to(memory_format=torch.channels_last)  # the reference forward
         self.stats = stats
         self.info = info or {}
-        self.col_multiple = 2 ** len(model.downs)  # width must divide by this
+        self.skip_above_deg = skip_above_deg
+        self.threads = threads
+        self.precision = ("bf16" if bf16_is_fast() else "fp32") if precision == "auto" else precision
+        self.net = InferenceNet(self.model, torch.bfloat16 if self.precision == "bf16" else torch.float32)
+        self.col_multiple = self.net.col_multiple   # width must divide by this (else padded circularly)
+        self._buf = torch.empty(0)                  # (rows * W * C,) float32 input buffer, grown as needed
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path | None = None) -> "LabelPredictor":
-        """Load a checkpoint; None means the one shipped in curbnet/weights/rangenet.pt."""
+    def from_checkpoint(cls, path: str | Path | None = None, **kwargs) -> "LabelPredictor":
+        """Load a checkpoint; None means the one shipped in curbnet/weights/rangenet.pt.
+        Keyword arguments go to the constructor (skip_above_deg, precision, threads)."""
         model, stats, blob = load_checkpoint(DEFAULT_CHECKPOINT if path is None else path)
         info = {k: blob[k] for k in ("code_version", "model", "metrics", "train_config")}
-        return cls(model, stats, info)
+        return cls(model, stats, info, **kwargs)
 
-    def logits(self, x: torch.Tensor) -> torch.Tensor:
-        """(C, H, W) normalized input -> (K+1, H, W) logits; pads the width circularly if needed."""
+    @contextmanager
+    def _threads(self):
+        before = torch.get_num_threads()
+        if self.threads is None or self.threads == before:
+            yield
+            return
+        torch.set_num_threads(self.threads)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(before)
+
+    def first_row(self, scan: Scan) -> int:
+        """The first row the network runs on (0 with skip_above_deg None)."""
+        return 0 if self.skip_above_deg is None else first_row_below(scan, self.skip_above_deg)
+
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(C, h, W) normalized input -> (h, W, K+1) float32 logits; pads the width circularly if needed."""
         if x.ndim != 3 or x.shape[0] != len(self.stats.mean):
             raise CurbnetInputError("network input", f"expected ({len(self.stats.mean)}, H, W), got {tuple(x.shape)}")
         w = x.shape[-1]
@@ -47,23 +107,40 @@ class LabelPredictor:
         x = x[None]
         if pad:  # the ring is circular: wrap the first columns round
             x = F.pad(x, (0, pad), mode="circular")
-        with torch.inference_mode():
-            y = self.model(x.contiguous(memory_format=torch.channels_last))
-        return y[0, :, :, :w]
+        with self._threads():
+            y = self.net(x)
+        return y[:, :w] if pad else y
+
+    def logits(self, x: torch.Tensor) -> torch.Tensor:
+        """(C, H, W) normalized input -> (K+1, H, W) float32 logits (a view of cell-major memory)."""
+        return self._forward(x).permute(2, 0, 1)
 
     def predict(self, scan: Scan) -> tuple[np.ndarray, np.ndarray]:
         """Classes and curb likelihood of every cell.
 
         Returns labels (H, W) uint8 curbnet ids 1..13, 0 where there is no return, and
-        curb_score (H, W) float32 probability in [0, 1], 0 where there is no return.
+        curb_score (H, W) float32 probability in [0, 1], 0 where there is no return. Rows above
+        `first_row(scan)` are Unlabelled with score 0 wherever they have a return.
         """
-        return decode(self.logits(scan_to_tensor(scan, self.stats)), scan.valid)
+        r0 = self.first_row(scan)
+        h, w = scan.shape
+        if r0 >= h:  # nothing at or below the horizon: no network run
+            return decode_rows(torch.zeros(0, w, 1), scan.valid, r0, SKIPPED_LABEL)
+        n = (h - r0) * w * len(CHANNELS)
+        if self._buf.numel() < n:
+            self._buf = torch.empty(n)
+        x = scan_to_tensor(scan, self.stats, r0, self._buf[:n].view(h - r0, w, len(CHANNELS)))
+        return decode_rows(self._forward(x), scan.valid, r0, SKIPPED_LABEL)
 
 
-def bench(n: int = 50, threads: int = 2, path: str | Path | None = None) -> dict[str, float]:
-    """Median CNN forward and whole-`predict` time in ms on a 64 x 1856 scan; prints them."""
+def bench(n: int = 50, threads: int = 2, path: str | Path | None = None, precision: str = "auto",
+          skip_above_deg: float | None = SKIP_ABOVE_DEG) -> dict[str, float]:
+    """Median CNN forward and whole-`predict` time in ms on a synthetic 64 x 1856 scan; prints them.
+
+    The forward is timed on the rows `predict` runs (47 of 64 on the Pandar64 by default).
+    """
     torch.set_num_threads(threads)
-    pred = LabelPredictor.from_checkpoint(path)
+    pred = LabelPredictor.from_checkpoint(path, skip_above_deg=skip_above_deg, precision=precision)
     rng = np.random.default_rng(0)
     h, w = pandar64.H, pandar64.W
     rng_m = rng.uniform(2, 60, (h, w)).astype(np.float32)                  # (H, W) m
@@ -71,8 +148,10 @@ def bench(n: int = 50, threads: int = 2, path: str | Path | None = None) -> dict
     el = np.deg2rad(pandar64.ELEVATION_DEG)[:, None]
     xyz = np.stack([rng_m * np.cos(el) * np.cos(az), rng_m * np.cos(el) * np.sin(az),
                     rng_m * np.sin(el)], -1).astype(np.float32)            # (H, W, 3) m, sensor frame
-    scan = Scan(xyz, rng.uniform(0, 255, (h, w)).astype(np.float32), rng.random((h, w)) > 0.1)
-    x = scan_to_tensor(scan, pred.stats)
+    valid = rng.random((h, w)) > 0.1                                       # (H, W) bool
+    scan = Scan(np.where(valid[..., None], xyz, 0).astype(np.float32), rng.uniform(0, 255, (h, w)).astype(np.float32), valid)
+    r0 = pred.first_row(scan)
+    x = scan_to_tensor(scan, pred.stats, r0)
     for _ in range(5):
         pred.predict(scan)
     fwd, full = [], []
@@ -84,11 +163,25 @@ def bench(n: int = 50, threads: int = 2, path: str | Path | None = None) -> dict
         full.append(time.perf_counter() - t1)
         fwd.append(t1 - t0)
     out = {"forward_ms": 1000 * float(np.median(fwd)), "predict_ms": 1000 * float(np.median(full)),
-           "forward_min_ms": 1000 * float(np.min(fwd))}
-    print(f"RangeNet on {h}x{w}, {threads} threads, median of {n}: CNN forward {out['forward_ms']:.1f} ms "
-          f"(fastest {out['forward_min_ms']:.1f} ms), predict (normalize + forward + decode) {out['predict_ms']:.1f} ms")
+           "forward_min_ms": 1000 * float(np.min(fwd)), "rows": h - r0}
+    print(f"RangeNet on {h - r0} of {h} rows x {w}, {pred.precision}, {threads} threads, median of {n}: "
+          f"CNN forward {out['forward_ms']:.1f} ms (fastest {out['forward_min_ms']:.1f} ms), "
+          f"predict (normalize + forward + decode) {out['predict_ms']:.1f} ms")
     return out
 
 
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(description="time RangeNet inference on a synthetic 64 x 1856 scan")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads")
+    ap.add_argument("--frames", type=int, default=50, help="timed runs")
+    ap.add_argument("--precision", choices=PRECISIONS, default="auto")
+    ap.add_argument("--all-rows", action="store_true", help="run every row (no skipping above the horizon)")
+    ap.add_argument("--checkpoint", default=None)
+    a = ap.parse_args(argv)
+    bench(a.frames, a.threads, a.checkpoint, a.precision, None if a.all_rows else SKIP_ABOVE_DEG)
+    return 0
+
+
 if __name__ == "__main__":
-    bench()
+    raise SystemExit(main())
