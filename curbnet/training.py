@@ -30,6 +30,8 @@ class DataConfig:
     sim_frames: int = 0                   # frames simulated per sequence...
     sim_stride: int = 1                   # ...of which every sim_stride-th is kept
     sim_ratio: float = 0.0                # share of training samples drawn from synthetic scans
+    sim_intensity_match: bool = False     # map synthetic intensities per class onto the real training
+                                          # frames' distribution (data.match_intensity)
     samples_per_epoch: int = 400
     batch_size: int = 8
     cache_dir: str = "runs/cache"         # converted PandaSet frames (.npz); "" = memory only

@@ -183,6 +183,41 @@ def augment(s: Sample, rng: np.random.Generator, cfg: AugmentConfig) -> Sample:
     return Sample(raw.astype(np.float32, copy=False), labels, curb, s.name)
 
 
+def match_intensity(sim: list[Sample], real: list[Sample], num_classes: int = 13, bins: int = 101) -> list[Sample]:
+    """Synthetic samples with their intensities mapped, class by class, onto the real distribution.
+
+    The simulator's reflectivities are guesses (its lane markings return ~40, PandaSet's ~4; its
+    cars ~14, PandaSet's ~1), and a network that learns them takes wrong cues to real scans.
+    Quantile mapping per class keeps each class's ordering (a marking stays brighter than its
+    road where it was) and gives it PandaSet's levels; classes absent from `real` keep theirs.
+    Returns new samples; the inputs are not changed.
+    """
+    q = np.linspace(0, 100, bins)
+    ch = 4                                                           # inputs.CHANNELS: intensity
+
+    def quantiles(samples):
+        out = {}
+        for c in range(1, num_classes + 1):
+            vals = [s.raw[ch][s.labels == c] for s in samples]
+            vals = np.concatenate(vals) if vals else np.zeros(0)
+            if vals.size >= bins:
+                out[c] = np.percentile(vals, q)                      # (bins,) sensor units
+        return out
+
+    qs, qr = quantiles(sim), quantiles(real)
+    out = []
+    for s in sim:
+        raw = s.raw.copy()
+        for c in set(qs) & set(qr):
+            m = s.labels == c
+            if m.any():
+                # np.interp needs increasing x: ties in the sim quantiles (discrete levels) are spread
+                xs = qs[c] + np.arange(bins) * 1e-6
+                raw[ch][m] = np.interp(raw[ch][m], xs, qr[c])
+        out.append(Sample(raw, s.labels, s.curb, s.name))
+    return out
+
+
 def class_frequencies(samples: list[Sample], num_classes: int = 13) -> np.ndarray:
     """(K,) share of each class id 1..K among the labelled cells."""
     counts = np.zeros(num_classes + 1)

@@ -15,7 +15,7 @@ from .. import config as cfgmod
 from ..errors import CurbnetInputError
 from ..io.atomic import atomic_path
 from .checkpoint import ModelConfig, save_checkpoint
-from .data import Sample, augment, class_frequencies, load_pandaset, load_sim, parse_frames
+from .data import Sample, augment, class_frequencies, load_pandaset, load_sim, match_intensity, parse_frames
 from .evaluate_cnn import CnnMetrics
 from .inputs import NormStats, compute_stats, normalize
 
@@ -83,6 +83,8 @@ class RangeNetData(L.LightningDataModule):
                     _CACHE[skey] = load_sim(tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames,
                                             d.sim_stride, cfg.seed, d.cache_dir or None)
                 self.sim = _CACHE[skey]
+                if d.sim_intensity_match and self.real:
+                    self.sim = match_intensity(self.sim, self.real)
             if d.sim_ratio == 1.0:
                 self.real = []
         train_pool = self.real + self.sim
