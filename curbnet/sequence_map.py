@@ -116,4 +116,4 @@ class SequenceMap:
         ax.set_ylabel("world y (m)")
         ax.legend(loc="upper left", fontsize=7, framealpha=0.7)
         ax.set_title(title or f"{self.frames} frames")
-        _save(fig, path)
+        _save(fig, path, dpi=80)
