@@ -54,9 +54,12 @@ features:  # FeatureConfig (curbnet.features)
   score_min: 0.5  # 1, with a curb score, cells below it are no candidates
 registration:  # RegistrationConfig (curbnet.registration)
   enabled: true  # false: take the motion from the scans' poses (or identity)
-  voxel: 0.5  # m, voxel down-sampling before ICP
+  voxel: 0.5  # m, voxel down-sampling of the previous frame (the ICP target)
+  source_voxel: 0.7  # m, voxel down-sampling of the current frame (the ICP source); not in a simple ratio to voxel
+  thin: 4  # points, every thin-th off-road point is down-sampled (1: all)
   max_correspondence: 1.5  # m, ICP correspondence distance
   max_iterations: 20  # ICP iterations
+  tolerance: 0.0001  # 1, ICP stops when fitness and RMSE change by less than this (relative)
   max_rmse: 0.7  # m, a worse fit resets the queue
   min_fitness: 0.3  # 1, fraction of points matched; fewer resets the queue
   min_points: 50  # points after down-sampling; fewer: no estimate

@@ -14,20 +14,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .classes import DRIVABLE_IDS
 from .config import require
 from .errors import CurbnetInputError
 from .features import FeatureConfig, curb_features
 from .fitting import FitConfig, innermost, left_of, ransac_quadratic
 from .registration import RegistrationConfig, pose_motion, register, to_cloud, transform_points
 from .road_angles import RoadAnglesConfig, count_ahead_behind, forward_rear, road_angles
-from .roi import RoiConfig, roi_mask, split_on_off
+from .roi import RoiConfig, cell_points, drivable_cells, roi_mask, split_on_off
 from .scan import Scan
 from .tracking import CurbTracker, TrackConfig
 
 log = logging.getLogger(__name__)
-_DRIVABLE_LUT = np.zeros(256, dtype=bool)     # (256,) curbnet id -> Road / Road Marking
-_DRIVABLE_LUT[list(DRIVABLE_IDS)] = True
 
 
 @dataclass
@@ -129,7 +126,7 @@ class CurbDetector:
         if not off_road.any():
             log.info("%s: no off-road points: road angles default to 0/180 deg", scan.name)
         blocking = off_road & (scan.xyz[..., 2] >= cfg.road_angles.min_height)   # (H, W) bool
-        drivable = roi & _DRIVABLE_LUT[labels]                           # (H, W) bool
+        drivable = drivable_cells(labels, roi)                           # (H, W) bool
         angles = road_angles(scan.xyz, blocking, cfg.road_angles, drivable)  # (K,) deg
         n_ahead, n_behind = count_ahead_behind(angles)
         forward, rear = forward_rear(angles)
@@ -140,11 +137,11 @@ class CurbDetector:
             log.info("%s: no curb candidates", scan.name)
         lap("features")
 
-        self._move_queue(scan, scan.xyz[off_road])                        # (n_off, 3) m, sensor frame
+        self._move_queue(scan, cell_points(scan.xyz, off_road))                        # (n_off, 3) m, sensor frame
         lap("registration")
 
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
-        cand_xyz = scan.xyz[foot].astype(np.float64)                       # (M, 3) m, sensor frame
+        cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
         cand_w = np.ones(cand_xyz.shape[0]) if curb_score is None else np.asarray(curb_score, float)[foot]
         self.queue.append((cand_xyz, cand_w))
         pts = np.concatenate([q[0] for q in self.queue])                   # (sum M, 3) m

@@ -94,7 +94,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         return out, foot
     img = np.zeros(sub.size, dtype=bool)
     low = np.zeros(sub.size, dtype=bool)
-    ring, ring_low = line_candidates(sub_xyz[idx].astype(np.float64), idx // w, idx % w, w, True, cfg)
+    ring_of = np.repeat(np.arange(h), sub.sum(axis=1))          # (M,) row of each cell (no int division)
+    ring, ring_low = line_candidates(sub_xyz[idx].astype(np.float64), ring_of, idx - ring_of * w, w, True, cfg)
     img[idx[ring]] = True
     low[idx[ring_low]] = True
     img = img.reshape(h, w)
@@ -105,8 +106,9 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     low = low.reshape(h, w) & img
     if cfg.across_rings and h >= 3:
         tidx = np.flatnonzero(sub.T)                            # (M,) flat cells of (W, h), column by column
-        cell = (tidx % h) * w + tidx // h                       # back to (h, W) flat cells
-        col, col_low = line_candidates(sub_xyz[cell].astype(np.float64), tidx // h, tidx // h, w, False, cfg)
+        col_of = np.repeat(np.arange(w), sub.sum(axis=0))       # (M,) column of each cell
+        cell = (tidx - col_of * h) * w + col_of                 # back to (h, W) flat cells
+        col, col_low = line_candidates(sub_xyz[cell].astype(np.float64), col_of, col_of, w, False, cfg)
         img.reshape(-1)[cell[col]] = True
         low.reshape(-1)[cell[col_low]] = True
     if score is not None:

@@ -42,16 +42,22 @@ def step_jumps(brk: np.ndarray, dxy: np.ndarray, dz: np.ndarray, cfg: FeatureCon
     ----------
     brk : (M-1,) bool, the gap to the next point on the same line is discontinuous
     dxy, dz : (M-1,) m, horizontal length and height change of each gap
+
+    Returns
+    -------
+    (M-1,) bool; only the few discontinuous gaps are visited.
     """
-    start = brk & ~np.concatenate([[False], brk[:-1]])          # first gap of each run
-    if not start.any():
-        return brk.copy()
-    run = np.cumsum(start) - 1                                  # (M-1,) run id where brk
+    k = np.flatnonzero(brk)                                     # (B,) the discontinuous gaps
+    out = np.zeros(brk.shape[0], dtype=bool)
+    if k.size == 0:
+        return out
+    run = np.cumsum(np.concatenate([[True], k[1:] != k[:-1] + 1])) - 1   # (B,) run id of each gap
     n_run = int(run[-1]) + 1
-    net_dz = np.bincount(run[brk], dz[brk], n_run)              # (R,) m, height change over the run
-    length = np.bincount(run[brk], dxy[brk], n_run)             # (R,) m
+    net_dz = np.bincount(run, dz[k], n_run)                     # (R,) m, height change over the run
+    length = np.bincount(run, dxy[k], n_run)                    # (R,) m
     ok = (np.abs(net_dz) >= cfg.step_min) & (np.abs(net_dz) <= cfg.step_max) & (length <= cfg.jump_max)
-    return brk & ok[np.maximum(run, 0)]
+    out[k[ok[run]]] = True
+    return out
 
 
 def line_arc(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring: bool,
@@ -70,19 +76,24 @@ def line_arc(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring:
     s : (M,) m, horizontal arc length, LINE_BREAK between lines, steps collapsed to zero
     """
     m = p.shape[0]
-    same = line[1:] == line[:-1]
-    dxy = np.hypot(np.diff(p[:, 0]), np.diff(p[:, 1]))          # (M-1,) m
+    x, y = p[:, 0], p[:, 1]
+    same = line[1:] == line[:-1]                                # (M-1,) bool
+    dx, dy = np.diff(x), np.diff(y)                             # (M-1,) m
+    dxy = np.sqrt(dx * dx + dy * dy)                            # (M-1,) m (np.hypot is ~5x slower)
     if ring:
-        r = np.hypot(p[:, 0], p[:, 1])                          # (M,) m, horizontal range
+        r = np.sqrt(x * x + y * y)                              # (M,) m, horizontal range
         limit = cfg.continuity_k * np.maximum(r[1:], r[:-1]) * (2 * np.pi / width) * np.maximum(np.diff(col), 1)
         limit += cfg.continuity_slack                           # (M-1,) m
+        cont = same & (dxy <= limit)
     else:
-        limit = np.full(m - 1, cfg.column_gap_max)
-    cont = same & (dxy <= limit)
+        cont = same & (dxy <= cfg.column_gap_max)
     step = step_jumps(same & ~cont, dxy, np.diff(p[:, 2]), cfg)
     inc = np.where(step, 0.0, dxy)        # a swept curb face collapses to one place on the line
     inc[~same] = LINE_BREAK
-    return same, cont | step, np.concatenate([[0.0], np.cumsum(inc)])
+    s = np.empty(m)                                             # (M,) m, arc length
+    s[0] = 0.0
+    np.cumsum(inc, out=s[1:])
+    return same, cont | step, s
 
 
 def vertical_continuity(cand: np.ndarray, cols: int) -> np.ndarray:
@@ -115,7 +126,8 @@ def vertical_continuity_xy(cand: np.ndarray, xyz: np.ndarray, dist: float) -> np
     xyz : (h, W, 3) float metres, sensor frame, the same rows
     """
     from scipy.spatial import cKDTree
-    rc = np.argwhere(cand)                                       # (n, 2) row, column
+    flat = np.flatnonzero(cand)                                  # (n,) flat cells (np.argwhere is ~10x slower)
+    rc = np.stack(np.divmod(flat, cand.shape[1]), axis=1)        # (n, 2) row, column
     out = np.zeros_like(cand)
     if rc.shape[0] < 2:
         return out

@@ -9,12 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .classes import ON_ROAD_IDS
+from .classes import DRIVABLE_IDS, ON_ROAD_IDS
 from .config import require
-
-
-_ON_ROAD_LUT = np.zeros(256, dtype=bool)      # (256,) curbnet id -> on-road
-_ON_ROAD_LUT[list(ON_ROAD_IDS)] = True
 
 
 @dataclass
@@ -45,10 +41,20 @@ def roi_mask(xyz: np.ndarray, valid: np.ndarray, cfg: RoiConfig) -> np.ndarray:
     -------
     (H, W) bool
     """
-    x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
-    inside = valid & (x >= cfg.x_min) & (x <= cfg.x_max) & (y >= cfg.y_min) & (y <= cfg.y_max)
-    inside &= (z >= cfg.z_min) & (z <= cfg.z_max)
-    inside &= x * x + y * y >= cfg.min_range ** 2
+    # Contiguous copies (scratch, overwritten below): comparisons on the interleaved (H, W, 3)
+    # channels run ~9x slower.
+    x, y, z = (xyz[..., k].copy() for k in range(3))        # (H, W) m each, sensor frame
+    inside = x >= cfg.x_min
+    inside &= x <= cfg.x_max
+    inside &= y >= cfg.y_min
+    inside &= y <= cfg.y_max
+    inside &= z >= cfg.z_min
+    inside &= z <= cfg.z_max
+    inside &= valid
+    x *= x
+    y *= y
+    x += y                                                  # (H, W) m^2, horizontal range squared
+    inside &= x >= cfg.min_range ** 2
     return inside
 
 
@@ -64,7 +70,7 @@ def split_on_off(labels: np.ndarray, roi: np.ndarray) -> tuple[np.ndarray, np.nd
     -------
     on_road, off_road : (H, W) bool each; no-return cells are in neither
     """
-    on = _ON_ROAD_LUT[labels]                   # a table lookup: faster than np.isin on uint8
+    on = class_mask(labels, ON_ROAD_IDS)
     return roi & on, roi & ~on & (labels != 0)
 
 
@@ -72,3 +78,31 @@ def road_rows(on_road: np.ndarray) -> slice:
     """Rows from the highest one holding an on-road cell to the bottom; only these see the road."""
     rows = np.flatnonzero(on_road.any(axis=1))
     return slice(int(rows[0]), on_road.shape[0]) if rows.size else slice(0, 0)
+
+
+def class_mask(labels: np.ndarray, ids: tuple) -> np.ndarray:
+    """(H, W) bool, cells whose label is one of `ids` (labels (H, W) uint8 curbnet ids).
+
+    Consecutive ids (on-road: Ground .. Sidewalk; drivable: Road, Road Marking) are one wrapping
+    uint8 subtraction and compare, ~20x faster than a lookup table indexed by the labels; other
+    id sets use the table through np.take (still ~3x faster than table[labels]).
+    """
+    lo, n = min(ids), len(set(ids))
+    if labels.dtype == np.uint8 and max(ids) - lo + 1 == n:
+        return np.subtract(labels, lo, dtype=np.uint8) < n      # ids below lo wrap to >= 256 - lo
+    lut = np.zeros(256, dtype=bool)                             # (256,) curbnet id -> in ids
+    lut[list(ids)] = True
+    return np.take(lut, labels)
+
+
+def drivable_cells(labels: np.ndarray, roi: np.ndarray) -> np.ndarray:
+    """(H, W) bool, Road / Road Marking cells inside the ROI (for the road angles' road extent)."""
+    return roi & class_mask(labels, DRIVABLE_IDS)
+
+
+def cell_points(xyz: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(n, 3) points of the mask cells, row-major, as xyz[mask] (np.compress: ~5-15x faster).
+
+    xyz : (H, W, 3) metres; mask : (H, W) bool
+    """
+    return np.compress(mask.reshape(-1), xyz.reshape(-1, xyz.shape[-1]), axis=0)

@@ -124,3 +124,97 @@ def test_vertical_continuity_by_distance():
     cand[2, 90] = True                                           # 6 m from the others: dropped
     out = vertical_continuity_xy(cand, xyz, 2.5)
     assert out[0, 10] and out[1, 30] and not out[2, 90]
+
+
+def _scan_lines(scan):
+    """The ring-order and column-order lines curb_features builds: (p, line, col, ring) each."""
+    from curbnet.roi import road_rows
+    roi = roi_mask(scan.xyz, scan.valid, RoiConfig())
+    on, _ = split_on_off(scan.labels, roi)
+    rows = road_rows(on)
+    sub, w = on[rows], on.shape[1]
+    flat = scan.xyz[rows].reshape(-1, 3)
+    idx = np.flatnonzero(sub)
+    tidx = np.flatnonzero(sub.T)
+    cell = (tidx % sub.shape[0]) * w + tidx // sub.shape[0]
+    return [(flat[idx].astype(np.float64), idx // w, idx % w, True),
+            (flat[cell].astype(np.float64), tidx // sub.shape[0], tidx // sub.shape[0], False)]
+
+
+def test_subset_fast_paths_agree_with_whole_line_computation(monkeypatch):
+    # Columns are computed on the entries that can hold windows, steps on the entries with full
+    # windows; forcing whole-line or subset computation everywhere must not change a cell.
+    from curbnet import line_windows
+    from curbnet.features import line_candidates
+    cars = ((6.0, 10.5, -4.8, -3.0, 1.5), (-12.0, -8.0, 3.1, 4.9, 1.6))
+    scan = make_scan(noise=0.01, cars=cars, curvature=0.004)
+    cfg = FeatureConfig()
+    for p, line, col, ring in _scan_lines(scan):
+        ref = line_candidates(p, line, col, 1856, ring, cfg)
+        assert ref[0].any()
+        for dense in (-1.0, 2.0):     # every subset whole / every subset as indices
+            monkeypatch.setattr(line_windows, "DENSE", dense)
+            got = line_candidates(p, line, col, 1856, ring, cfg)
+            assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+        monkeypatch.undo()
+
+
+def test_ramp_step_matches_the_whole_array_test_and_floor_only_drops_steps_below_it():
+    from curbnet.height_step import ramp_step
+    from curbnet.line_windows import SideWindows, WindowEdges, prefix_sums
+    from curbnet.ring_continuity import line_arc
+    cfg = FeatureConfig()
+    p, line, col, ring = _scan_lines(make_scan(noise=0.01))[0]
+    p[:, 2] += 0.06 * np.sin(1.3 * p[:, 0]) + 0.05 * np.cos(0.9 * p[:, 1])   # bumps: windows that are not flat
+    s = line_arc(p, line, col, 1856, ring, cfg)[2]
+    edges = WindowEdges(s)
+    cz = prefix_sums(p[:, 2])
+
+    def mean(lo, hi):           # every entry's window [s + lo, s + hi)
+        i0, i1 = edges.at(lo), edges.at(hi)
+        return (cz[i1] - cz[i0]) / np.maximum(i1 - i0, 1), i1 - i0 >= cfg.min_side_points
+    want = np.zeros(s.size)     # the ramp test on every entry, every window at once
+    for k in cfg.ramp_scales:
+        far, near = cfg.side_far * k, cfg.side_near
+        (b, okb), (a, oka), (ob, okob), (oa, okoa) = mean(-far, -near), mean(near, far), mean(-2 * far, -far), mean(far, 2 * far)
+        step = np.abs(a - b)
+        flat = (np.abs(ob - b) <= cfg.ramp_flat_ratio * step) & (np.abs(oa - a) <= cfg.ramp_flat_ratio * step)
+        want = np.maximum(want, np.where(okb & oka & okob & okoa & flat, step, 0.0))
+    w = SideWindows.build(edges, cz, cfg)
+    assert (want >= cfg.height_min).sum() > 10
+    assert np.array_equal(ramp_step(cz, edges, w, cfg, -np.inf), want)
+    assert np.array_equal(ramp_step(cz, edges, w, cfg, cfg.height_min), np.where(want >= cfg.height_min, want, 0.0))
+
+
+def test_window_edges_are_searchsorted_for_all_and_subsets():
+    from curbnet.line_windows import WindowEdges
+    rng = np.random.default_rng(1)
+    s = np.cumsum(rng.choice([0.0, 0.02, 0.05, 0.3, 100.0], 3000, p=[0.1, 0.4, 0.3, 0.19, 0.01]))
+    sub = np.sort(rng.choice(s.size, 400, replace=False))
+    for d in (-4.805, -1.205, -0.105, 0.105, 1.205, 2.405):
+        e = WindowEdges(s)
+        assert np.array_equal(e.at(d), np.searchsorted(s, s + d, "left"))
+        assert np.array_equal(WindowEdges(s).at(d, sub), e.at(d)[sub])
+        assert np.array_equal(WindowEdges(s, sub).at(d), e.at(d)[sub])
+        assert np.array_equal(WindowEdges(s).restrict(sub).at(d), e.at(d)[sub])
+
+
+def test_step_jumps_and_mark_ranges_match_whole_array_forms():
+    from curbnet.line_windows import mark_ranges
+    from curbnet.ring_continuity import step_jumps
+    cfg = FeatureConfig()
+    rng = np.random.default_rng(2)
+    brk = rng.random(2000) < 0.2
+    dxy, dz = rng.uniform(0, 1.5, 2000), rng.normal(0, 0.08, 2000)
+    start = brk & ~np.concatenate([[False], brk[:-1]])      # runs of consecutive gaps, whole-array
+    run = np.cumsum(start) - 1
+    net = np.bincount(run[brk], dz[brk], run[-1] + 1)
+    length = np.bincount(run[brk], dxy[brk], run[-1] + 1)
+    ok = (np.abs(net) >= cfg.step_min) & (np.abs(net) <= cfg.step_max) & (length <= cfg.jump_max)
+    assert np.array_equal(step_jumps(brk, dxy, dz, cfg), brk & ok[np.maximum(run, 0)])
+    lo = rng.integers(0, 480, 30)
+    hi = lo + rng.integers(0, 20, 30)
+    mark = np.zeros(501, np.int64)
+    np.add.at(mark, lo, 1)
+    np.add.at(mark, hi, -1)
+    assert np.array_equal(mark_ranges(500, lo, hi), np.cumsum(mark[:-1]) > 0)

@@ -31,3 +31,16 @@ def test_pose_motion_and_transform():
     b[0, 3] = 2.0
     T = pose_motion(b, a)                  # current b -> previous a
     assert np.allclose(transform_points(T, np.zeros((1, 3))), [[2.0, 0, 0]])
+
+
+def test_source_is_coarser_than_target_and_thinning_applies():
+    import dataclasses
+    cars = ((8.0, 12.5, -4.8, -3.0, 1.5), (-15.0, -10.5, 3.0, 4.8, 1.5), (20.0, 24.0, 3.1, 4.9, 1.6))
+    scan = make_scan(cars=cars, wall=200.0)
+    cfg = RegistrationConfig()
+    cloud = to_cloud(_off_road(scan), cfg.voxel)
+    src, tgt = cloud.down(cfg.source_voxel, cfg.thin), cloud.down(cfg.voxel, cfg.thin)
+    assert 0 < len(src.points) < len(tgt.points) <= len(cloud.down(cfg.voxel, 1).points)
+    assert cloud.down(cfg.voxel, cfg.thin) is tgt                     # cached: one down-sampling per frame and size
+    starved = dataclasses.replace(cfg, thin=len(cloud.xyz))           # one point left: no estimate
+    assert not register(to_cloud(cloud.xyz, cfg.voxel), cloud, np.eye(4), starved).ok
