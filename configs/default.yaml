@@ -51,7 +51,10 @@ features:  # FeatureConfig (curbnet.features)
   vertical_cols: 12  # columns, a ring candidate needs one in an adjacent ring within this (used when vertical_m is 0)
   vertical_m: 2.5  # m, horizontal: a ring candidate needs one in an adjacent ring this close (a ring meeting a curb at a shallow angle crosses it tens of columns from the next ring's crossing)
   across_rings: true  # also search along columns (curbs the rings run parallel to)
-  score_min: 0.5  # 1, with a curb score, cells below it are no candidates
+  score_min: 0.5  # 1, with a curb score, cells below it are no candidates...
+  score_confident: 0.9  # 1, ...and from score_min to this score the lower limits of the tests (height step, height std, smoothness) scale...
+  limit_at_min: 1.0  # ...from this factor (where the CNN barely passes the gate; > 1 tightens)...
+  limit_at_confident: 0.5  # ...to this one (where it is sure: a 2.5 cm step suffices instead of 5 cm)
 registration:  # RegistrationConfig (curbnet.registration)
   enabled: true  # false: take the motion from the scans' poses (or identity)
   voxel: 0.5  # m, voxel down-sampling of the previous frame (the ICP target)

@@ -56,7 +56,10 @@ class FeatureConfig:
     face_fraction: float = 0.2       # 1, face points from a foot up to this fraction of the step are fitted too (0: off)
     foot_tol: float = 0.03           # m, a foot point lies at most this far above the lowest road-side height near the step
     foot_band_m: float = 0.1         # m, around a foot, road-level points this close (horizontally) are foot too
-    score_min: float = 0.5           # 1, with a curb score, cells below it are no candidates
+    score_min: float = 0.5           # 1, with a curb score, cells below it are no candidates...
+    score_confident: float = 0.9     # 1, ...and from score_min to this score the lower limits (height
+    limit_at_min: float = 1.0        # step, std, smoothness) scale from this factor (tightened
+    limit_at_confident: float = 0.5  # where the CNN barely passes) to this one (relaxed where it is sure)
 
     def check(self) -> None:
         require(0 <= self.side_near < self.side_far and self.height_min < self.height_max, "features",
@@ -67,6 +70,17 @@ class FeatureConfig:
                 and self.foot_tol > 0, "features", "ramp_scales >= 1, 0 <= face_fraction < 1, foot_tol > 0 m")
 
 
+def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
+    """Per-cell factor on the feature tests' lower limits from the CNN's curb score (same shape).
+
+    Linear from limit_at_min at score_min to limit_at_confident at score_confident, constant
+    beyond: where the network is sure, a weaker height step suffices; where it barely passes the
+    gate, the geometry must be clearer than usual.
+    """
+    return np.interp(score, [cfg.score_min, max(cfg.score_confident, cfg.score_min + 1e-6)],
+                     [cfg.limit_at_min, cfg.limit_at_confident])
+
+
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                   score: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Curb candidate cells, and their feet (the curb's bottom edge, the points the fits use).
@@ -75,7 +89,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     ----------
     xyz : (H, W, 3) float32 metres, sensor frame
     on_road : (H, W) bool, on-road cells inside the ROI
-    score : optional (H, W) float in [0, 1], a per-cell curb score that gates candidates
+    score : optional (H, W) float in [0, 1], a per-cell curb score that gates candidates and scales
+        the tests' lower limits (`limit_scale`)
 
     Returns
     -------
@@ -94,8 +109,12 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         return out, foot
     img = np.zeros(sub.size, dtype=bool)
     low = np.zeros(sub.size, dtype=bool)
+    scale = None                                                # (h*W,) limit factor per cell
+    if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1):
+        scale = limit_scale(np.asarray(score, dtype=np.float64)[rows].reshape(-1), cfg)
     ring_of = np.repeat(np.arange(h), sub.sum(axis=1))          # (M,) row of each cell (no int division)
-    ring, ring_low = line_candidates(sub_xyz[idx].astype(np.float64), ring_of, idx - ring_of * w, w, True, cfg)
+    ring, ring_low = line_candidates(sub_xyz[idx].astype(np.float64), ring_of, idx - ring_of * w, w, True, cfg,
+                                     None if scale is None else scale[idx])
     img[idx[ring]] = True
     low[idx[ring_low]] = True
     img = img.reshape(h, w)
@@ -108,7 +127,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         tidx = np.flatnonzero(sub.T)                            # (M,) flat cells of (W, h), column by column
         col_of = np.repeat(np.arange(w), sub.sum(axis=0))       # (M,) column of each cell
         cell = (tidx - col_of * h) * w + col_of                 # back to (h, W) flat cells
-        col, col_low = line_candidates(sub_xyz[cell].astype(np.float64), col_of, col_of, w, False, cfg)
+        col, col_low = line_candidates(sub_xyz[cell].astype(np.float64), col_of, col_of, w, False, cfg,
+                                       None if scale is None else scale[cell])
         img.reshape(-1)[cell[col]] = True
         low.reshape(-1)[cell[col_low]] = True
     if score is not None:

@@ -109,16 +109,20 @@ def window_stats(p: np.ndarray, lo: np.ndarray, hi: np.ndarray, cap: int):
     return zr, std, smooth
 
 
-def _peaks(delta: np.ndarray, p: np.ndarray, half: tuple, floor: float, cfg: FeatureConfig) -> np.ndarray:
+def _peaks(delta: np.ndarray, p: np.ndarray, half: tuple, floor: float, cfg: FeatureConfig,
+           scale: np.ndarray | None = None) -> np.ndarray:
     """(P,) entries whose step passes the range-adaptive limits and is the largest within +-side_far.
 
     half : callables entries -> (E,) int64 window bounds b0, a1 (entry index of s -+ side_far).
+    scale : optional (M,) per-entry factor on the lower height limit (see `line_candidates`)
     """
     m = delta.shape[0]
     c = np.flatnonzero((delta >= floor) & (delta <= cfg.height_max))   # (C,) the few possible steps
     # Range-adaptive lower limit: far rings are sparse and noisy, so their road crown,
     # cross-slope and range noise pass a fixed 5 cm test.
     h_min = cfg.height_min + cfg.height_min_per_m * np.maximum(np.hypot(p[c, 0], p[c, 1]) - cfg.height_min_from, 0)
+    if scale is not None:
+        h_min = h_min * scale[c]
     # At least both line neighbours (cheap), then the largest within +-side_far.
     prev_d = np.where(c > 0, delta[np.maximum(c - 1, 0)], 0.0)
     next_d = np.where(c < m - 1, delta[np.minimum(c + 1, m - 1)], 0.0)
@@ -133,13 +137,15 @@ def _peaks(delta: np.ndarray, p: np.ndarray, half: tuple, floor: float, cfg: Fea
 
 
 def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring: bool,
-                    cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
+                    cfg: FeatureConfig, scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Curb candidates among points ordered along lines, and the points the fits use.
 
     Parameters
     ----------
     p : (M, 3) float64 metres, sensor frame; line (M,) line id; col (M,) column (rings only)
     width : columns per ring; ring : the lines are rings (else columns)
+    scale : optional (M,) float > 0, per-entry factor on the lower limits (height step, height std,
+        smoothness): below 1 relaxes them (a confident CNN), above 1 tightens them
 
     Returns
     -------
@@ -167,6 +173,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         w = w._replace(enough=w.enough & (bad[np.maximum(w.a1 - 1, 0)] - bad[w.b0] == 0))
     # No step below the lowest height limit can pass or outrank one that does.
     floor = cfg.height_min if cfg.height_min_per_m >= 0 else -np.inf   # m
+    if scale is not None:
+        floor *= float(scale.min())
     step = np.zeros(w.b0.shape[0])                              # (R,) m
     if cfg.detrended_step:
         e = subset(w.enough)                                    # entries with both windows filled
@@ -183,7 +191,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         delta = np.zeros(m)
         delta[rows] = step
         at = lambda e: np.searchsorted(rows, e)                 # noqa: E731, entries -> positions in rows
-    peak = _peaks(delta, p, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg)   # (P,) entries
+    peak = _peaks(delta, p, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg, scale)   # (P,) entries
     if peak.size == 0:
         return none
     # The paper's tests at the peaks (hi > lo always: the window holds the peak itself).
@@ -193,7 +201,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     # Horizontal continuity on both sides of the peak (or the line ends there).
     gap_b, gap_a = np.maximum(peak - 1, 0), np.minimum(peak, m - 2)   # (P,) gap entries before, after
     h_ok = ((peak == 0) | ~same[gap_b] | pair_ok[gap_b]) & ((peak == m - 1) | ~same[gap_a] | pair_ok[gap_a])
-    good = (zr <= cfg.height_max) & (std >= cfg.height_std_min) & (smooth >= cfg.smoothness_min) & h_ok
+    k_lim = 1.0 if scale is None else scale[peak]              # (P,) or scalar, limit factor
+    good = (zr <= cfg.height_max) & (std >= cfg.height_std_min * k_lim) & (smooth >= cfg.smoothness_min * k_lim) & h_ok
     peak = peak[good]
     # Band: every point within band_m of a kept peak.
     band = mark_ranges(m, np.searchsorted(s, s[peak] - cfg.band_m, "left"),

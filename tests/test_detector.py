@@ -104,7 +104,10 @@ def test_curb_score_plugs_in():
     scan = make_scan()
     none = CurbDetector().process(scan, curb_score=np.zeros(scan.shape, np.float32))
     assert not none.curb.any() and np.isnan(none.left).all()
-    full = CurbDetector().process(scan, curb_score=np.ones(scan.shape, np.float32))
+    # With the limits left unscaled, a score of 1 everywhere gates nothing: the same fit as without.
+    cfg = DetectorConfig()
+    cfg.features.limit_at_confident = 1.0
+    full = CurbDetector(cfg).process(scan, curb_score=np.ones(scan.shape, np.float32))
     assert np.allclose(full.left, CurbDetector().process(scan).left)
 
 

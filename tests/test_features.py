@@ -49,8 +49,23 @@ def test_score_gates_candidates():
     base, _ = _run(scan)
     gated, _ = _run(scan, score=np.zeros(scan.shape, np.float32))
     assert base.any() and not gated.any()
-    kept, _ = _run(scan, score=np.ones(scan.shape, np.float32))
+    plain = FeatureConfig(limit_at_min=1.0, limit_at_confident=1.0)       # gate only
+    kept, _ = _run(scan, plain, score=np.ones(scan.shape, np.float32))
     assert (kept == base).all()
+
+
+def test_confident_score_relaxes_and_a_weak_one_tightens_the_limits():
+    from curbnet.features import limit_scale
+    cfg = FeatureConfig(score_min=0.5, score_confident=0.9, limit_at_min=1.5, limit_at_confident=0.5)
+    assert np.allclose(limit_scale(np.array([0.0, 0.5, 0.7, 0.9, 1.0]), cfg), [1.5, 1.5, 1.0, 0.5, 0.5])
+    low = make_scan(curb_height=0.035, noise=0.003)       # below the 5 cm height_min
+    none, _ = _run(low)
+    relaxed, _ = _run(low, cfg, score=np.ones(low.shape, np.float32))
+    assert none.sum() < relaxed.sum() / 10 and relaxed.any()
+    tall = make_scan(curb_height=0.06, noise=0.003)       # 6 cm: passes 5 cm, fails 1.5 x 5 cm
+    base, _ = _run(tall)
+    tight, _ = _run(tall, cfg, score=np.full(tall.shape, 0.5, np.float32))
+    assert base.any() and tight.sum() < base.sum() / 10
 
 
 def test_vertical_continuity():
