@@ -33,7 +33,7 @@ def add_parser(sub) -> None:
                         "gt: the paper's mode, ground-truth labels")
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
-    p.add_argument("--threads", type=int, default=2, help="torch threads for the CNN")
+    p.add_argument("--threads", type=int, default=1, help="torch threads for the CNN (1: as fast on an idle 2-core machine, and 2 threads stall when another process shares the cores)")
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
     p.set_defaults(func=run_detect)
@@ -45,7 +45,7 @@ def add_parser(sub) -> None:
     b.add_argument("--labels", choices=("gt", "model"), default="gt",
                    help="gt: the geometric stages alone; model: the whole hybrid (CNN + geometric)")
     b.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model")
-    b.add_argument("--threads", type=int, default=2, help="torch threads for the CNN")
+    b.add_argument("--threads", type=int, default=1, help="torch threads for the CNN (default 1, see detect)")
     b.set_defaults(func=run_bench)
 
 
