@@ -6,7 +6,14 @@ needs Lightning, imported only there.
 from .checkpoint import ModelConfig, load_checkpoint, save_checkpoint
 from .inputs import CHANNELS, NormStats
 from .net import RangeNet
-from .predict import DEFAULT_CHECKPOINT, LabelPredictor
+
+def __getattr__(name: str):
+    # predict is imported on first use, so `python -m curbnet.model.predict` runs it only once
+    if name in ("LabelPredictor", "DEFAULT_CHECKPOINT"):
+        from . import predict
+        return getattr(predict, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["RangeNet", "ModelConfig", "NormStats", "CHANNELS", "LabelPredictor", "DEFAULT_CHECKPOINT",
            "load_checkpoint", "save_checkpoint"]
