@@ -33,6 +33,12 @@ class Scan:
     source: str = ""                 # file the scan was read from, for error messages
 
     def __post_init__(self) -> None:
+        # Row-major memory for every per-cell array: the stages' whole-array passes (and the CNN's
+        # input copy) run several times slower over strided views (a pypcd4 read is column-major).
+        for name in ("xyz", "intensity", "valid", "labels"):
+            a = getattr(self, name)
+            if isinstance(a, np.ndarray) and not a.flags.c_contiguous:
+                setattr(self, name, np.ascontiguousarray(a))
         self.validate()
 
     @property

@@ -23,6 +23,8 @@ def test_round_trip_is_exact(tmp_path):
         assert np.array_equal(a.xyz, b.xyz) and np.array_equal(a.valid, b.valid)
         assert np.array_equal(a.intensity, b.intensity) and np.array_equal(a.labels, b.labels)
         assert b.xyz.dtype == np.float32 and b.labels.dtype == np.uint8
+        # row-major in memory (pypcd4 hands back column-major data; strided views run slow)
+        assert b.xyz.flags.c_contiguous and b.intensity.flags.c_contiguous and b.valid.flags.c_contiguous
 
 
 def test_pcd_header_is_organized(tmp_path):
