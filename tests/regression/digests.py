@@ -1,0 +1,84 @@
+"""Digests of `curbnet detect` outputs, to prove that a refactor changed no result.
+
+`detect_digests` runs the CLI's detect loop over a sequence into a scratch folder and hashes the
+arrays of every OUT/<frame>.npz (array bytes, dtype and shape: zip timestamps do not count).
+Run this file to (re)record `detect_digests.json`; a behaviour change that is meant must say so in
+its commit, with the new digests.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RECORD = HERE / "detect_digests.json"
+PANDASET_FRAMES = 20              # the first 20 frames of PandaSet 002
+SIM = ("intersection", 12, 7)     # scenario, frames, seed
+
+
+def npz_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with np.load(path) as z:
+        for key in sorted(z.files):
+            a = z[key]
+            h.update(key.encode() + str(a.dtype).encode() + str(a.shape).encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def out_digests(out: Path) -> dict[str, str]:
+    return {p.stem: npz_digest(p) for p in sorted(out.glob("*.npz"))}
+
+
+def pandaset_subset(root: Path, dst: Path, frames: int = PANDASET_FRAMES) -> Path:
+    """A PandaSet folder holding the first `frames` frames of `root` (symlinks; poses, times cut)."""
+    (dst / "lidar").mkdir(parents=True)
+    (dst / "annotations" / "semseg").mkdir(parents=True)
+    for name in ("poses.json", "timestamps.json"):
+        data = json.loads((root / "lidar" / name).read_text())
+        (dst / "lidar" / name).write_text(json.dumps(data))
+    for p in sorted((root / "lidar").glob("*.pkl.gz"))[:frames]:
+        (dst / "lidar" / p.name).symlink_to(p)
+        sem = root / "annotations" / "semseg" / p.name
+        if sem.exists():
+            (dst / "annotations" / "semseg" / p.name).symlink_to(sem)
+    return dst
+
+
+def sim_sequence(dst: Path) -> Path:
+    from curbnet import sim
+    scenario, frames, seed = SIM
+    return sim.write_sequence(dst, scenario, frames, seed)
+
+
+def detect_digests(data: Path, work: Path, labels: str = "gt") -> dict[str, str]:
+    """Run `curbnet detect DATA --labels LABELS --no-map` in a subprocess; digests of its npz files."""
+    out = work / "out"
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-m", "curbnet.cli", "detect", str(data), "--out", str(out),
+                        "--labels", labels, "--no-map"], capture_output=True, text=True, env=env)
+    if r.returncode != 0:
+        raise RuntimeError(f"curbnet detect failed: {r.stderr.strip()}")
+    return out_digests(out)
+
+
+def record(pandaset_root: Path) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        rec = {"pandaset_002_first20_gt": detect_digests(pandaset_subset(pandaset_root, tmp / "ps"), tmp / "a"),
+               "sim_intersection_gt": detect_digests(sim_sequence(tmp / "sim"), tmp / "b")}
+    return rec
+
+
+if __name__ == "__main__":
+    root = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE.parents[1].parent / "shared" / "data" / "pandaset" / "002"
+    rec = record(root)
+    RECORD.write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
+    print(f"recorded {sum(len(v) for v in rec.values())} frame digests -> {RECORD}")
