@@ -1,7 +1,7 @@
-"""python evaluate.py --data DATA [--split test]: the paper's table on our data (curbnet.evaluate)."""
+"""python evaluate.py --data DATA [--split test]: the paper's table on our data, the same as `curbnet evaluate`."""
 import sys
 
-from curbnet.evaluate import main
+from curbnet.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main(["evaluate", *sys.argv[1:]]))

@@ -8,7 +8,7 @@ import sys
 
 from curbnet import config
 from curbnet.errors import CurbnetInputError
-from curbnet.training import TrainConfig, train
+from curbnet.model.train import TrainConfig, train
 
 
 def _kind(path: str) -> str:

@@ -2,7 +2,7 @@
 # Frames: sensor frame, x forward, y left, z up, metres; angles in degrees CCW from forward.
 # ROI: a 60 x 60 m box around the ego, as wide as the 30 m range curb truth is scored on.
 # Load with curbnet.config.load(DetectorConfig, path); missing keys keep their defaults.
-roi:  # RoiConfig (curbnet.roi)
+roi:  # RoiConfig (curbnet.stages.roi)
   x_min: -30.0  # m, sensor frame, behind the ego
   x_max: 30.0  # m, ahead
   y_min: -30.0  # m, right
@@ -10,7 +10,7 @@ roi:  # RoiConfig (curbnet.roi)
   z_min: -5.0  # m, below the sensor (road far below on a downhill)
   z_max: 3.0  # m, above the sensor (off-road obstacles for the beam model)
   min_range: 2.0  # m, horizontal; closer returns hit the ego vehicle
-road_angles:  # RoadAnglesConfig (curbnet.road_angles)
+road_angles:  # RoadAnglesConfig (curbnet.stages.road_angles)
   sector_deg: 1.0  # deg, width of one beam sector
   beam_range: 30.0  # m, reach of a beam; obstacles farther away are ignored
   min_height: -1.2  # m, sensor frame; lower off-road points (kerb-side grass) do not block
@@ -21,7 +21,7 @@ road_angles:  # RoadAnglesConfig (curbnet.road_angles)
   road_extent: true  # a beam also ends where the drivable surface in its sector ends
   road_slack: 3.0  # m, added to the farthest road point (sparse far rings)
   merge_deg: 30.0  # deg, segment centres closer than this merge (SectorMergeThreshold)
-features:  # FeatureConfig (curbnet.features)
+features:  # FeatureConfig (curbnet.stages.features.config)
   side_near: 0.1  # m, height windows start this far from the point...
   side_far: 1.2  # m, ...and end this far, on each side
   min_side_points: 2  # points needed in each height window
@@ -41,7 +41,7 @@ features:  # FeatureConfig (curbnet.features)
   jump_max: 4.0  # m, ...and at most this long is a curb step, not an occlusion
   clean_windows: false  # true: side windows may hold no occlusion gap (fewer false steps at cars)
   max_window_points: 96  # points, +-window_m windows are cut to this many (near the sensor)
-  detrended_step: true  # the step model with a common slope removed (curbnet.height_step.detrended_step)
+  detrended_step: true  # the step model with a common slope removed (curbnet.stages.features.height_step.detrended_step)
   ramp_flat_ratio: 0.3  # 1, a ramp-like step (plain side-window mean difference) needs outer windows this flat relative to the step (0: off)
   outward_rise: true  # feet (the points fitted) only where the step rises away from the ego (|y| grows)
   ramp_scales: [1.0, 2.0]  # 1, side window lengths (times side_far) of the ramp test (longer ramps at shallow crossings)
@@ -55,7 +55,7 @@ features:  # FeatureConfig (curbnet.features)
   score_confident: 0.9  # 1, ...and from score_min to this score the lower limits of the tests (height step, height std, smoothness) scale...
   limit_at_min: 1.0  # ...from this factor (where the CNN barely passes the gate; > 1 tightens)...
   limit_at_confident: 0.5  # ...to this one (where it is sure: a 2.5 cm step suffices instead of 5 cm)
-registration:  # RegistrationConfig (curbnet.registration)
+registration:  # RegistrationConfig (curbnet.stages.registration)
   enabled: true  # false: take the motion from the scans' poses (or identity)
   voxel: 0.5  # m, voxel down-sampling of the previous frame (the ICP target)
   source_voxel: 0.7  # m, voxel down-sampling of the current frame (the ICP source); not in a simple ratio to voxel
@@ -66,7 +66,7 @@ registration:  # RegistrationConfig (curbnet.registration)
   max_rmse: 0.7  # m, a worse fit resets the queue
   min_fitness: 0.3  # 1, fraction of points matched; fewer resets the queue
   min_points: 50  # points after down-sampling; fewer: no estimate
-fitting:  # FitConfig (curbnet.fitting)
+fitting:  # FitConfig (curbnet.stages.fitting)
   max_lateral: 15.0  # m, |y| of points a side's curb may use (the ego road's curbs)
   min_x: -30.0  # m, points farther behind the ego are not fitted
   iterations: 100  # RANSAC hypotheses per side
@@ -83,7 +83,7 @@ fitting:  # FitConfig (curbnet.fitting)
   track_window: 0.0  # m, while a side is tracked only points this close to the track fit (0: off)
   inner_bin: 2.0  # m, x bins in which only the innermost curb points are kept...
   inner_keep: 1.0  # m, ...those within this of the bin's smallest |y| (0: off)
-tracking:  # TrackConfig (curbnet.tracking)
+tracking:  # TrackConfig (curbnet.stages.tracking)
   dt: 0.1  # s, nominal frame period
   meas_std: [0.0005, 0.005, 0.03]  # (1/m, 1, m), measurement noise of a, b, c
   accel_std: [0.005, 0.1, 1.0]  # (1/m/s, 1/s, m/s) per sqrt(s), process noise of a, b, c

@@ -1,7 +1,7 @@
 """curbnet: road-curb detection and tracking in organized lidar scans.
 
-Public API: `Scan`, `load_sequence`, `curb_truth`, `CurbDetector`, `CurbResult`. Heavy modules
-(the detector pulls in open3d and filterpy) load on first use.
+Public API: `Scan`, `load_sequence`, `curb_truth`, `CurbDetector`, `CurbResult`, `HybridDetector`.
+Heavy modules (the detector pulls in open3d and filterpy, the hybrid torch) load on first use.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from .scan import Scan
 
 __version__ = "0.1.0"
 _LAZY = {"CurbDetector": "curbnet.detector", "CurbResult": "curbnet.detector", "DetectorConfig": "curbnet.detector",
-         "curb_truth": "curbnet.truth"}
+         "HybridDetector": "curbnet.hybrid", "curb_truth": "curbnet.truth"}
 
 
 def __getattr__(name: str):
@@ -22,5 +22,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'curbnet' has no attribute {name!r}")
 
 
-__all__ = ["Scan", "load_sequence", "curb_truth", "CurbDetector", "CurbResult", "DetectorConfig",
+__all__ = ["Scan", "load_sequence", "curb_truth", "CurbDetector", "CurbResult", "DetectorConfig", "HybridDetector",
            "CurbnetInputError", "__version__"]

@@ -79,3 +79,16 @@ def require(cond: bool, section: str, message: str) -> None:
     """Validation helper for `check()` methods."""
     if not cond:
         raise CurbnetInputError(f"config {section}", message)
+
+
+def parse_frames(spec: str) -> list[int]:
+    """Frame numbers from "0-44,47,50-79" (inclusive ranges)."""
+    out: list[int] = []
+    for part in str(spec).replace(" ", "").split(","):
+        if not part:
+            continue
+        a, _, b = part.partition("-")
+        if not a.isdigit() or (b and not b.isdigit()):
+            raise CurbnetInputError("frame list", f"cannot read {part!r} in {spec!r} (use e.g. 0-44,47)")
+        out.extend(range(int(a), int(b or a) + 1))
+    return sorted(set(out))

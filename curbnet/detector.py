@@ -7,7 +7,6 @@ frame clears what would otherwise carry stale geometry.
 """
 from __future__ import annotations
 
-import collections
 import logging
 import time
 from dataclasses import dataclass, field
@@ -16,13 +15,14 @@ import numpy as np
 
 from .config import require
 from .errors import CurbnetInputError
-from .features import FeatureConfig, curb_features
-from .fitting import FitConfig, innermost, left_of, ransac_quadratic
-from .registration import RegistrationConfig, pose_motion, register, to_cloud, transform_points
-from .road_angles import RoadAnglesConfig, count_ahead_behind, forward_rear, road_angles
-from .roi import RoiConfig, cell_points, drivable_cells, roi_mask, split_on_off
+from .stages.features import FeatureConfig, curb_features
+from .stages.fitting import FitConfig, innermost, left_of, ransac_quadratic
+from .stages.queue import CandidateQueue
+from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
+from .stages.road_angles import RoadAnglesConfig, count_ahead_behind, forward_rear, road_angles
+from .stages.roi import RoiConfig, cell_points, drivable_cells, roi_mask, split_on_off
 from .scan import Scan
-from .tracking import CurbTracker, TrackConfig
+from .stages.tracking import CurbTracker, TrackConfig
 
 log = logging.getLogger(__name__)
 
@@ -77,8 +77,7 @@ class CurbDetector:
         self.prev_pose: np.ndarray | None = None
         self.prev_time: float | None = None
         self.motion = np.eye(4)  # (4, 4) last current->previous motion, the next ICP's start
-        # (M_i, 3) metres in the latest frame, and (M_i,) weights, of recent frames' candidates.
-        self.queue: collections.deque = collections.deque(maxlen=self.config.queue_frames)
+        self.queue = CandidateQueue(self.config.queue_frames)   # recent frames' candidates, this frame's coordinates
         self.tracker.reset()
 
     def process(self, scan: Scan, labels: np.ndarray | None = None,
@@ -143,9 +142,8 @@ class CurbDetector:
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
         cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
         cand_w = np.ones(cand_xyz.shape[0]) if curb_score is None else np.asarray(curb_score, float)[foot]
-        self.queue.append((cand_xyz, cand_w))
-        pts = np.concatenate([q[0] for q in self.queue])                   # (sum M, 3) m
-        wts = np.concatenate([q[1] for q in self.queue])
+        self.queue.add(cand_xyz, cand_w)
+        pts, wts = self.queue.points()                                     # (sum M, 3) m, (sum M,)
         lap("queue")
 
         is_left = left_of(pts[:, :2], forward, rear)
@@ -227,5 +225,4 @@ class CurbDetector:
             return
         back = np.linalg.inv(self.motion)      # (4, 4) previous frame -> current frame
         self.tracker.move(back)
-        for i, (xyz, w) in enumerate(self.queue):
-            self.queue[i] = (transform_points(back, xyz), w)
+        self.queue.move(back)

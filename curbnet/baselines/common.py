@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..fitting import NO_FIT, FitConfig, innermost, left_of, ransac_quadratic
+from ..stages.fitting import NO_FIT, FitConfig, innermost, left_of, ransac_quadratic
 from ..scan import Scan
 
 

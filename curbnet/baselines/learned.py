@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..fitting import FitConfig
+from ..stages.fitting import FitConfig
 from ..scan import Scan
 from .common import BaselineResult, score_detection
 

@@ -26,9 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..features import vertical_continuity
-from ..fitting import FitConfig
-from ..roi import RoiConfig, roi_mask, road_rows, split_on_off
+from ..stages.features import vertical_continuity
+from ..stages.fitting import FitConfig
+from ..stages.roi import RoiConfig, roi_mask, road_rows, split_on_off
 from ..scan import Scan
 from .common import BaselineResult, Laps, RingWindows, fit_sides
 

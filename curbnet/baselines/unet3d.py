@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..fitting import FitConfig
+from ..stages.fitting import FitConfig
 from ..scan import Scan
 from .common import BaselineResult, score_detection
 

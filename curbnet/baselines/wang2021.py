@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..fitting import FitConfig
-from ..road_angles import RoadAnglesConfig, forward_rear, road_angles
-from ..roi import RoiConfig, roi_mask, split_on_off
+from ..stages.fitting import FitConfig
+from ..stages.road_angles import RoadAnglesConfig, forward_rear, road_angles
+from ..stages.roi import RoiConfig, roi_mask, split_on_off
 from ..scan import Scan
 from .common import BaselineResult, Laps, RingWindows, fit_sides
 

@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import find_peaks
 
-from ..fitting import FitConfig
-from ..road_angles import RoadAnglesConfig, beam_profile, forward_rear, merge_angles
-from ..roi import RoiConfig, roi_mask
+from ..stages.fitting import FitConfig
+from ..stages.road_angles import RoadAnglesConfig, beam_profile, forward_rear, merge_angles
+from ..stages.roi import RoiConfig, roi_mask
 from ..scan import Scan
 from .common import BaselineResult, Laps, RingWindows, fit_sides
 

@@ -1,6 +1,6 @@
 """The learned part: RangeNet, a small range-image CNN giving per-cell classes and a curb likelihood.
 
-Inference (`LabelPredictor`) needs only torch; training (`curbnet.training`, `curbnet.model.lit`)
+Inference (`LabelPredictor`) needs only torch; training (`curbnet.model.train`)
 needs Lightning, imported only there.
 """
 from .checkpoint import ModelConfig, load_checkpoint, save_checkpoint

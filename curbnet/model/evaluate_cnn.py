@@ -86,7 +86,7 @@ def evaluate_pandaset(root, frames: str = "50-79", checkpoint=None) -> dict:
     """Metrics on the listed PandaSet frames (default: the 002 test split)."""
     from ..io.pandaset import PandasetSequence
     from ..truth import curb_truth
-    from .data import parse_frames
+    from ..config import parse_frames
     from .predict import LabelPredictor
     pred = LabelPredictor.from_checkpoint(checkpoint, skip_above_deg=None)  # score the network on every row
     seq = PandasetSequence(root)
@@ -107,10 +107,10 @@ def format_table(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import os
+    from ..io import data_root
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", default=None, help="default: the shipped curbnet/weights/rangenet.pt")
-    ap.add_argument("--data", default=os.path.join(os.environ.get("CURBNET_DATA", "../shared/data"), "pandaset", "002"))
+    ap.add_argument("--data", default=str(data_root() / "pandaset" / "002"))
     ap.add_argument("--frames", default="50-79")
     ap.add_argument("--json", default=None, help="also write the metrics here")
     args = ap.parse_args(argv)

@@ -1,6 +1,6 @@
 """Training the 3-D baselines (plain torch loop): `python train.py --config configs/unet3d.yaml`.
 
-Same data, split, augmentation, curb truth and loss as RangeNet (`curbnet.training`): PandaSet 002
+Same data, split, augmentation, curb truth and loss as RangeNet (`curbnet.model.train`): PandaSet 002
 frames 00-44 plus synthetic scans train, 45-49 pick the best checkpoint (val score = (mIoU + curb
 AP) / 2, as RangeNet), 50-79 are never seen. Augmentation is `model.data.augment` on the whole
 ring, then a random window of `model.crop` voxels (centred on a curb point with probability
@@ -23,10 +23,11 @@ from .. import config as cfgmod
 from ..config import require
 from ..errors import CurbnetInputError
 from ..io.atomic import atomic_path
-from ..model.data import AugmentConfig, Sample, augment, class_frequencies, load_pandaset, load_sim, parse_frames
+from ..config import parse_frames
+from ..model.train.data import Sample, augment, class_frequencies, load_pandaset, load_sim
 from ..model.evaluate_cnn import CnnMetrics
 from ..model.inputs import compute_stats
-from ..training import DataConfig, LossConfig, OptimConfig, default_pandaset_root
+from ..model.train.config import AugmentConfig, DataConfig, LossConfig, OptimConfig, default_pandaset_root
 from .checkpoint import Model3DConfig, save_checkpoint
 from .points import crop, point_inputs
 from .predict import Voxel3DPredictor

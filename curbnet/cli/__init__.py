@@ -1,0 +1,43 @@
+"""The `curbnet` command: one entry point, one subcommand per job.
+
+Each command is a module of this package whose `add_parser(subparsers)` registers it with
+`set_defaults(func=callable(args) -> int)`. Bad input ends in one line on stderr, exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from ..errors import CurbnetInputError
+
+# One module per command, in the order `curbnet --help` lists them.
+COMMANDS = ("convert", "show", "simulate", "detect", "bench", "train", "evaluate", "demo")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="curbnet", description="Road-curb detection and tracking in lidar scans.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug lines")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        importlib.import_module(f"{__name__}.{name}").add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except CurbnetInputError as exc:
+        print(f"curbnet {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""`curbnet bench DATA`: median ms per detector stage, frames/s and peak RSS."""
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .. import config as config_mod
+from ..detector import DetectorConfig
+from ..errors import CurbnetInputError
+from ..io import load_sequence
+from ..runner import GEOMETRIC_EXCLUDES, make_detector, median_ms
+from .detect import THREADS_HELP
+
+
+def add_parser(sub) -> None:
+    b = sub.add_parser("bench", help="median ms per frame for each detector stage, and frames/s")
+    b.add_argument("data", type=Path, help="PandaSet sequence folder or organized folder")
+    b.add_argument("--config", type=Path, default=None, help="detector config YAML")
+    b.add_argument("--frames", type=int, default=0, help="frames to run, cycling the sequence (0: each once)")
+    b.add_argument("--warmup", type=int, default=3, help="frames run before timing starts")
+    b.add_argument("--labels", choices=("gt", "model"), default="gt",
+                   help="gt: the geometric stages alone; model: the whole hybrid (CNN + geometric)")
+    b.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model")
+    b.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    b.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = config_mod.load(DetectorConfig, args.config)
+    seq = load_sequence(args.data)
+    scans = list(seq)  # read once: the benchmark times the detector, not the reader
+    if args.labels == "gt" and any(s.labels is None for s in scans):
+        raise CurbnetInputError(args.data, "bench --labels gt needs labelled frames")
+    n = args.frames or len(scans)
+    det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
+    timings: list[dict[str, float]] = []
+    dt = float(np.median(np.diff([s.timestamp for s in scans]))) if len(scans) > 1 else 0.1
+    t_start = None
+    for k in tqdm(range(args.warmup + n), desc="bench", unit="frame", disable=n < 50):
+        scan = scans[k % len(scans)]
+        scan.timestamp = (k + 1) * dt  # cycling: keep time running forward at the sequence's rate
+        if k == args.warmup:
+            t_start = time.perf_counter()
+        r = det.process(scan)
+        if k >= args.warmup:
+            timings.append(r.timings)
+    wall = time.perf_counter() - t_start
+    med = median_ms(timings)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+    print(f"curbnet bench: {n} frames of {args.data}, labels {args.labels}")
+    for k, v in med.items():
+        print(f"  {k:14s} {v:8.2f} ms")
+    print(f"  geometric stages exclude: {', '.join(GEOMETRIC_EXCLUDES)}")
+    print(f"  frames/s (all stages, wall clock) {n / wall:.1f}")
+    print(f"  peak RSS {peak_mb:.0f} MB")
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,95 @@
+"""The rows of the table: every method as a detector with `reset()` / `process(scan)`, and what the
+CurbNet paper reports for it (on SemanticKITTI / 3D-Curb, not our data)."""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from .. import config as config_mod
+from ..baselines import LearnedDetector, SeedDetector, SunDetector, WangDetector, ZhangDetector
+from ..detector import DetectorConfig
+
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+REPORTED = "reported on SemanticKITTI/3D-Curb (CurbNet paper)"
+# method key -> (row label, reported precision, reported recall); None: the paper has no such row.
+METHODS = {
+    "seed": ("seed: geometric pipeline, GT labels (the paper's method)", 0.8782, 0.8695),
+    "zhang2018": ("Zhang 2018 style (own road segmentation)", 0.6854, 0.6564),
+    "wang2021": ("Wang 2021 style (GT labels)", 0.7209, 0.7013),
+    "sun2019": ("Sun 2019 style (GT labels)", 0.6878, 0.6864),
+    "learned": ("learned only: CNN curb head >= 0.5", None, None),
+    "hybrid": ("hybrid: CNN + geometric (curbnet)", None, None),
+    "hybrid_no_score": ("ablation: hybrid w/o CNN seeding", None, None),
+    "hybrid_no_tracking": ("ablation: hybrid w/o tracking", None, None),
+    "hybrid_no_queue": ("ablation: hybrid w/o candidate queue", None, None),
+    "unet3d": ("3D U-Net (dense voxels, CPU scale)", 0.7695, 0.7492),
+    "cylinder3d": ("Cylinder3D (dense cylinder voxels, CPU scale)", 0.8049, 0.8038),
+}
+
+VOXEL3D = ("unet3d", "cylinder3d")   # learned 3-D baselines (curbnet.model3d); weights curbnet/weights/<key>.pt
+
+NOT_RUN = {METHODS[m][0]: METHODS[m][1:] for m in VOXEL3D}   # their rows when not measured: label -> reported (P, R)
+
+PAPER_DRIFT_MAX = {"left": 1.62, "right": 0.87}   # m, the paper's max lateral drift
+
+CNN_METHODS = ("learned", "hybrid", "hybrid_no_score", "hybrid_no_queue")
+
+
+class SharedPredictor:
+    """Runs the CNN once per scan for all the methods that use it; `ms` is the last real run's time."""
+
+    def __init__(self, predictor):
+        self.predictor, self.scan, self.out, self.ms = predictor, None, None, 0.0
+
+    def predict(self, scan):
+        if self.scan is not scan:
+            t0 = time.perf_counter()
+            self.out = self.predictor.predict(scan)
+            self.ms, self.scan = (time.perf_counter() - t0) * 1e3, scan
+        return self.out
+
+
+def build_methods(cfg: EvaluateConfig) -> tuple[dict, dict[str, str], SharedPredictor | None]:
+    """Detectors by method key, the status of those that cannot run, and the shared CNN (or None)."""
+    det_cfg = config_mod.load(DetectorConfig, cfg.detector_config or None)
+    status: dict[str, str] = {}
+    shared = None
+    wanted = [m for m in cfg.methods if m != "hybrid_no_tracking"]   # derived from the hybrid's run
+    if any(m in CNN_METHODS for m in wanted):
+        from ..model.predict import DEFAULT_CHECKPOINT
+        ckpt = Path(cfg.checkpoint) if cfg.checkpoint else DEFAULT_CHECKPOINT
+        if not ckpt.is_file():
+            status.update({m: "no checkpoint" for m in cfg.methods if m in CNN_METHODS + ("hybrid_no_tracking",)})
+        else:
+            import torch
+            from ..model.predict import LabelPredictor
+            torch.set_num_threads(cfg.threads)
+            shared = SharedPredictor(LabelPredictor.from_checkpoint(ckpt))
+    for m in VOXEL3D:
+        if m in wanted and not (WEIGHTS_DIR / f"{m}.pt").is_file():
+            status[m] = "no checkpoint"
+    dets = {}
+    for m in wanted:
+        if m in status:
+            continue
+        if m in VOXEL3D:
+            from ..baselines.cylinder3d import Cylinder3dDetector
+            from ..baselines.unet3d import Unet3dDetector, Voxel3DConfig
+            det_cls = Unet3dDetector if m == "unet3d" else Cylinder3dDetector
+            dets[m] = det_cls(WEIGHTS_DIR / f"{m}.pt", Voxel3DConfig(threads=cfg.threads))
+        elif m == "seed":
+            dets[m] = SeedDetector(det_cfg)
+        elif m == "zhang2018":
+            dets[m] = ZhangDetector()
+        elif m == "wang2021":
+            dets[m] = WangDetector()
+        elif m == "sun2019":
+            dets[m] = SunDetector()
+        elif m == "learned":
+            dets[m] = LearnedDetector(predictor=shared)
+        else:
+            from ..hybrid import HybridDetector
+            c = replace(det_cfg, queue_frames=1) if m == "hybrid_no_queue" else det_cfg
+            dets[m] = HybridDetector(c, predictor=shared, use_score=m != "hybrid_no_score")
+    return dets, status, shared

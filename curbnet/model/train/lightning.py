@@ -1,0 +1,242 @@
+"""Lightning training of RangeNet (training only: inference never imports this module)."""
+from __future__ import annotations
+
+import logging
+import shutil
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch.utils.data import DataLoader, Dataset
+
+from ... import config as cfgmod
+from ...errors import CurbnetInputError
+from ...io.atomic import atomic_path
+from ..checkpoint import ModelConfig, save_checkpoint
+from ...config import parse_frames
+from .data import Sample, augment, class_frequencies, load_pandaset, load_sim, match_intensity
+from ..evaluate_cnn import CnnMetrics
+from ..inputs import NormStats, compute_stats, normalize
+from .config import default_pandaset_root
+
+log = logging.getLogger(__name__)
+IGNORE = -100
+_CACHE: dict = {}  # converted samples kept across runs in one process
+
+
+def to_batch(s: Sample, stats: NormStats):
+    """Tensors of one sample: x (C, H, W) normalized, class target (H, W) int64, curb (H, W) float."""
+    x = torch.from_numpy(normalize(s.raw, stats))
+    y = torch.from_numpy(s.labels.astype(np.int64) - 1)
+    y[torch.from_numpy(s.labels == 0)] = IGNORE
+    return x, y, torch.from_numpy(s.curb.astype(np.float32))
+
+
+class TrainSet(Dataset):
+    """samples_per_epoch augmented samples, real or synthetic by `sim_ratio`, seeded by (seed, epoch, index)."""
+
+    def __init__(self, real: list[Sample], sim: list[Sample], cfg, stats: NormStats):
+        self.real, self.sim, self.cfg, self.stats, self.epoch = real, sim, cfg, stats, 0
+
+    def __len__(self) -> int:
+        return self.cfg.data.samples_per_epoch
+
+    def __getitem__(self, i: int):
+        rng = np.random.default_rng([self.cfg.seed, self.epoch, i])
+        use_sim = bool(self.sim) and (not self.real or rng.random() < self.cfg.data.sim_ratio)
+        pool = self.sim if use_sim else self.real
+        return to_batch(augment(pool[int(rng.integers(len(pool)))], rng, self.cfg.augment), self.stats)
+
+
+class FrameSet(Dataset):
+    def __init__(self, samples: list[Sample], stats: NormStats):
+        self.samples, self.stats = samples, stats
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, i: int):
+        return to_batch(self.samples[i], self.stats)
+
+
+class RangeNetData(L.LightningDataModule):
+    """Loads (once per process) and serves the training and validation samples."""
+
+    def __init__(self, cfg, samples=None):
+        super().__init__()
+        self.cfg = cfg
+        if samples is not None:
+            train, self.val = samples
+            self.real, self.sim = list(train), []
+        else:
+            d = cfg.data
+            root = d.pandaset_root or default_pandaset_root()
+            key = (root, d.train_frames, d.val_frames)
+            if key not in _CACHE:
+                _CACHE[key] = (load_pandaset(root, parse_frames(d.train_frames), d.cache_dir or None),
+                               load_pandaset(root, parse_frames(d.val_frames), d.cache_dir or None))
+            self.real, self.val = _CACHE[key]
+            self.sim = []
+            if d.sim_ratio > 0:
+                skey = (tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames, d.sim_stride, cfg.seed)
+                if skey not in _CACHE:
+                    _CACHE[skey] = load_sim(tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames,
+                                            d.sim_stride, cfg.seed, d.cache_dir or None)
+                self.sim = _CACHE[skey]
+                if d.sim_intensity_match and self.real:
+                    self.sim = match_intensity(self.sim, self.real)
+            if d.sim_ratio == 1.0:
+                self.real = []
+        train_pool = self.real + self.sim
+        if not train_pool or not self.val:
+            raise CurbnetInputError("training data", "needs at least one training and one validation scan")
+        self.stats = compute_stats(s.raw for s in train_pool)
+        self.class_freq = class_frequencies(train_pool)
+        self.train_set = TrainSet(self.real, self.sim, cfg, self.stats)
+
+    def train_dataloader(self):
+        return DataLoader(self.train_set, batch_size=self.cfg.data.batch_size, shuffle=False, num_workers=0)
+
+    def val_dataloader(self):
+        return DataLoader(FrameSet(self.val, self.stats), batch_size=1, num_workers=0)
+
+
+def class_weights(freq: np.ndarray, power: float, cap: float) -> np.ndarray:
+    """(K,) weights (f + 1e-3) ** -power, scaled so the mean weight over cells is 1, capped."""
+    w = (freq + 1e-3) ** -power
+    w = w / max(float((w * freq).sum()), 1e-12)
+    return np.minimum(w, cap).astype(np.float32)
+
+
+class RangeNetModule(L.LightningModule):
+    def __init__(self, model: dict, weights: list, loss: dict, optim: dict, max_epochs: int):
+        super().__init__()
+        self.save_hyperparameters()
+        self.net = cfgmod.from_dict(ModelConfig, model).build()
+        self.register_buffer("class_w", torch.tensor(weights, dtype=torch.float32))
+        self.metrics = CnnMetrics()
+
+    def losses(self, logits, y, curb):
+        lc = self.hparams.loss
+        ce = F.cross_entropy(logits[:, :-1], y, weight=self.class_w, ignore_index=IGNORE)
+        valid = y != IGNORE
+        z, t = logits[:, -1][valid], curb[valid]
+        if lc["curb_loss"] == "bce":
+            cl = F.binary_cross_entropy_with_logits(z, t, pos_weight=torch.tensor(lc["curb_pos_weight"]))
+        else:
+            p = torch.sigmoid(z)
+            bce = F.binary_cross_entropy_with_logits(z, t, reduction="none")
+            pt = torch.where(t > 0, p, 1 - p)
+            alpha = torch.where(t > 0, lc["focal_alpha"], 1 - lc["focal_alpha"])
+            cl = (alpha * (1 - pt) ** lc["focal_gamma"] * bce).mean()
+        return ce, cl
+
+    def on_fit_start(self):
+        self.net.to(memory_format=torch.channels_last)  # about 30 % faster convolutions on CPU
+
+    def training_step(self, batch, _):
+        x, y, curb = batch
+        x = x.contiguous(memory_format=torch.channels_last)
+        ce, cl = self.losses(self.net(x), y, curb)
+        loss = ce + self.hparams.loss["curb_weight"] * cl
+        self.log_dict({"train/loss": loss, "train/ce": ce, "train/curb": cl}, prog_bar=True, on_step=True, on_epoch=True)
+        return loss
+
+    def on_train_epoch_start(self):
+        dm = self.trainer.datamodule
+        if dm is not None:
+            dm.train_set.epoch = self.current_epoch
+
+    def on_validation_epoch_start(self):
+        self.metrics = CnnMetrics()
+
+    def validation_step(self, batch, _):
+        x, y, curb = batch
+        logits = self.net(x)
+        ce, cl = self.losses(logits, y, curb)
+        self.log("val/loss", ce + self.hparams.loss["curb_weight"] * cl, batch_size=1)
+        valid = (y[0] != IGNORE).numpy()
+        labels = (logits[0, :-1].argmax(0) + 1).numpy().astype(np.uint8)
+        self.metrics.add((y[0] + 1).clamp(min=0).numpy().astype(np.uint8), labels, curb[0].numpy() > 0.5,
+                         torch.sigmoid(logits[0, -1]).numpy(), valid)
+
+    def on_validation_epoch_end(self):
+        r = self.metrics.result()
+        ap = 0.0 if np.isnan(r["curb_ap"]) else r["curb_ap"]
+        # the score that picks the best epoch: classes and curbs count alike
+        self.log_dict({"val/miou": r["miou"], "val/curb_ap": ap, "val/curb_f1": r["curb_f1"],
+                       "val/score": 0.5 * (r["miou"] + ap)}, prog_bar=True)
+
+    def configure_optimizers(self):
+        o = self.hparams.optim
+        opt = torch.optim.AdamW(self.parameters(), lr=o["lr"], weight_decay=o["weight_decay"])
+        total = max(int(self.trainer.estimated_stepping_batches), 1)
+        steps_per_epoch = max(total // max(self.hparams.max_epochs, 1), 1)
+        warm = min(o["warmup_epochs"] * steps_per_epoch, total // 2)
+
+        def factor(step: int) -> float:
+            if step < warm:
+                return (step + 1) / warm
+            return 0.5 * (1 + np.cos(np.pi * min((step - warm) / max(total - warm, 1), 1.0)))
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+
+
+def _export(ckpt_path: str, dest: Path, cfg, stats: NormStats, metrics: dict) -> Path:
+    """A Lightning .ckpt -> curbnet checkpoint (weights_only-loadable, no Lightning needed)."""
+    # our own .ckpt, just written by this run (Lightning stores callback state that needs pickle)
+    blob = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+    model = cfg.model.build()
+    model.load_state_dict({k[len("net."):]: v for k, v in blob["state_dict"].items() if k.startswith("net.")})
+    return save_checkpoint(dest, model, cfg.model, stats, cfgmod.to_dict(cfg), metrics)
+
+
+def fit(cfg, samples=None) -> Path:
+    """See curbnet.model.train.train."""
+    from lightning.pytorch.callbacks import ModelCheckpoint, TQDMProgressBar
+    from lightning.pytorch.loggers import CSVLogger
+
+    torch.set_num_threads(cfg.trainer.threads)
+    L.seed_everything(cfg.seed, workers=True, verbose=False)
+    run = cfg.run_dir
+    run.mkdir(parents=True, exist_ok=True)
+    cfgmod.save(cfg, run / "config.yaml")
+    dm = RangeNetData(cfg, samples)
+    weights = class_weights(dm.class_freq, cfg.loss.class_weight_power, cfg.loss.max_class_weight)
+    module = RangeNetModule(cfgmod.to_dict(cfg.model), weights.tolist(), cfgmod.to_dict(cfg.loss),
+                            cfgmod.to_dict(cfg.optim), cfg.trainer.max_epochs)
+    t = cfg.trainer
+    ckpt_cb = ModelCheckpoint(dirpath=run / "checkpoints", filename="best-{epoch:02d}", monitor="val/score",
+                              mode="max", save_top_k=1, save_last=True)
+    trainer = L.Trainer(
+        accelerator=t.accelerator, devices=t.devices, strategy=t.strategy, num_nodes=t.num_nodes,
+        precision=t.precision, max_epochs=t.max_epochs, max_time={"minutes": t.max_minutes},
+        deterministic=t.deterministic, fast_dev_run=t.fast_dev_run or False,
+        log_every_n_steps=t.log_every_n_steps, logger=CSVLogger(run, name="logs"),
+        callbacks=[ckpt_cb, TQDMProgressBar(refresh_rate=5)], enable_model_summary=False,
+        default_root_dir=run)
+    resume = None
+    if cfg.resume:
+        resume = str(run / "checkpoints" / "last.ckpt") if cfg.resume == "last" else cfg.resume
+        if not Path(resume).is_file():
+            raise CurbnetInputError(resume, "resume checkpoint not found")
+    # a resume checkpoint is a run's own Lightning .ckpt (callback state needs pickle): trusted input;
+    # the shipped curbnet checkpoints, by contrast, load with weights_only=True
+    trainer.fit(module, datamodule=dm, ckpt_path=resume, weights_only=False if resume else None)
+    if t.fast_dev_run:  # no checkpoints are written: export the weights in memory
+        dest = run / "best.pt"
+        return save_checkpoint(dest, module.net, cfg.model, dm.stats, cfgmod.to_dict(cfg), {"fast_dev_run": True})
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    best = ckpt_cb.best_model_path or ckpt_cb.last_model_path
+    best_score = ckpt_cb.best_model_score
+    metrics["best_val_score"] = float(best_score) if best_score is not None else float("nan")
+    metrics["best_epoch_ckpt"] = Path(best).name
+    dest = _export(best, run / "best.pt", cfg, dm.stats, metrics)
+    _export(ckpt_cb.last_model_path, run / "last.pt", cfg, dm.stats, metrics)
+    if cfg.export:
+        with atomic_path(cfg.export) as tmp:
+            shutil.copyfile(dest, tmp)
+        log.info("exported %s -> %s", dest, cfg.export)
+    return dest

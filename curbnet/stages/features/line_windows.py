@@ -1,0 +1,137 @@
+"""Metric windows along lines (rings, or columns across the rings) for the height-step test.
+
+Entries are points ordered line by line with their horizontal arc length s (sorted; lines lie
+LINE_BREAK apart, see ring_continuity.line_arc). A window [s + lo, s + hi) of every entry is a range
+of entries [E(lo), E(hi)) found by `WindowEdges`; sums over it are differences of prefix sums.
+Columns across the rings are sparse, so their steps are only computed at the entries that can
+fill a window (`window_rows`); subsets that hold most entries are computed whole (`DENSE`).
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .config import FeatureConfig
+
+
+DENSE = 0.8  # a subset holding more than this share of its entries is computed whole (gathers cost)
+
+
+class WindowEdges:
+    """Window entry indices np.searchsorted(s, s + d) along sorted arc lengths s, for entries `rows`.
+
+    np.interp searches from the previous query's position, about twice as fast as searchsorted;
+    a 1e-9 m ramp makes s strictly increasing (collapsed steps repeat s), so the ceiling of the
+    fractional position is the left insertion index. Each query is answered on its own, so the
+    entries of a subset are exactly those of the whole line. Results are cached per offset d.
+    """
+
+    def __init__(self, s: np.ndarray, rows: np.ndarray | None = None):
+        m = s.shape[0]
+        self.s = s                                              # (M,) m, sorted arc length
+        self.ramp = s + np.arange(m) * 1e-9                     # (M,) m, strictly increasing
+        self._pos = np.arange(m, dtype=np.float64)              # (M,) entry positions
+        self.q = s if rows is None else s[rows]                 # (R,) m, the entries' arc lengths
+        self._all: dict[float, np.ndarray] = {}                 # d -> (R,) int64 entries
+
+    def restrict(self, rows: np.ndarray) -> "WindowEdges":
+        """The same line's edges for entries rows only (the ramp is shared, the cache is not)."""
+        out = WindowEdges.__new__(WindowEdges)
+        out.s, out.ramp, out._pos, out.q, out._all = self.s, self.ramp, self._pos, self.s[rows], {}
+        return out
+
+    def _search(self, q: np.ndarray) -> np.ndarray:
+        m = self._pos.shape[0]
+        pos = np.interp(q, self.ramp, self._pos, left=0.0, right=float(m))
+        return np.ceil(pos, out=pos).astype(np.int64)
+
+    def at(self, d: float, sub: np.ndarray | None = None) -> np.ndarray:
+        """(R,) int64 entry index of s + d for every entry, or (len(sub),) for entries sub of them."""
+        if sub is None:
+            if d not in self._all:
+                self._all[d] = self._search(self.q + d)
+            return self._all[d]
+        if d in self._all:
+            return self._all[d][sub]
+        return self._search(self.q[sub] + d)
+
+
+def window_rows(s: np.ndarray, ramp: np.ndarray, cfg: FeatureConfig) -> np.ndarray | None:
+    """(R,) entries that may hold min_side_points in both side windows at some scale; None: all.
+
+    A column across the rings holds a point every few tenths of a metre (none beyond ~20 m), so
+    most of its entries have too few neighbours for any window and their steps are 0. Exact: with
+    side_near above the ramp, entry i's after window starts past i, so it holds n points only if
+    entry i + n lies within the longest window (and likewise before i).
+    """
+    m, n = s.shape[0], cfg.min_side_points
+    if n < 1 or cfg.side_near <= m * 1e-9:
+        return None
+    if m <= 2 * n:
+        return np.zeros(0, dtype=np.int64)
+    far = cfg.side_far * (max(cfg.ramp_scales) if cfg.ramp_flat_ratio > 0 else 1.0) + 1e-6   # m, with slack
+    ok = np.zeros(m, dtype=bool)
+    mid = s[n:m - n]                                            # (M-2n,) m
+    ok[n:m - n] = (ramp[2 * n:] < mid + far) & (ramp[:m - 2 * n] >= mid - far)
+    return None if ok.mean() > DENSE else np.flatnonzero(ok)
+
+
+class SideWindows(NamedTuple):
+    """The side windows [s - side_far, s - side_near) and [s + side_near, s + side_far) of Q entries."""
+
+    b0: np.ndarray        # (Q,) int64, before window entries [b0, b1)
+    b1: np.ndarray
+    a0: np.ndarray        # (Q,) int64, after window entries [a0, a1)
+    a1: np.ndarray
+    nb: np.ndarray        # (Q,) int64, points in the before window, at least 1 (a divisor)
+    na: np.ndarray        # (Q,) int64, likewise after
+    zb: np.ndarray        # (Q,) m, z summed over the before window
+    za: np.ndarray        # (Q,) m, likewise after
+    mb: np.ndarray        # (Q,) m, mean z before
+    ma: np.ndarray        # (Q,) m, mean z after
+    enough: np.ndarray    # (Q,) bool, both windows hold min_side_points
+
+    @classmethod
+    def build(cls, edges: "WindowEdges", cz: np.ndarray, cfg: FeatureConfig) -> "SideWindows":
+        """The windows of the entries `edges` was made for; cz (M+1,) prefix sums of z."""
+        b0, b1 = edges.at(-cfg.side_far), edges.at(-cfg.side_near)
+        a0, a1 = edges.at(cfg.side_near), edges.at(cfg.side_far)
+        nb, na = b1 - b0, a1 - a0
+        enough = (nb >= cfg.min_side_points) & (na >= cfg.min_side_points)
+        nb, na = np.maximum(nb, 1), np.maximum(na, 1)
+        zb, za = window_sum(cz, b0, b1), window_sum(cz, a0, a1)
+        return cls(b0, b1, a0, a1, nb, na, zb, za, zb / nb, za / na, enough)
+
+    def take(self, sub: np.ndarray | None) -> "SideWindows":
+        """The windows of entries sub (positions; None: all)."""
+        return self if sub is None else SideWindows(*(v[sub] for v in self))
+
+
+def subset(mask: np.ndarray) -> np.ndarray | None:
+    """Entries of a mostly-false mask, or None (all entries) when most are true."""
+    return None if mask.mean() > DENSE else np.flatnonzero(mask)
+
+
+def window_sum(c: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
+    """Sums over entries [i0, i1) from (M+1,) prefix sums c (take: twice as fast as c[i])."""
+    return c.take(i1, mode="clip") - c.take(i0, mode="clip")
+
+
+def prefix_sums(v: np.ndarray) -> np.ndarray:
+    """(M+1,) prefix sums of (M,) v, starting at 0."""
+    c = np.empty(v.shape[0] + 1)
+    c[0] = 0.0
+    np.cumsum(v, out=c[1:])
+    return c
+
+
+def mark_ranges(m: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(M,) bool, entries inside any [lo, hi) (a few short ranges: no pass over all M entries)."""
+    n = np.maximum(hi - lo, 0)                                  # (P,) entries per range
+    out = np.zeros(m, dtype=bool)
+    total = int(n.sum())
+    if total:
+        out[np.repeat(lo - np.cumsum(n) + n, n) + np.arange(total)] = True
+    return out

@@ -1,0 +1,139 @@
+"""Stage 4a: the points of each line (ring, or column across the rings) and their continuity.
+
+Horizontal continuity: the gap to the next point on a ring is below k * r * dtheta (Wang 2021),
+except that a run of gaps with a curb-like net height change counts as continuous (a ring that
+crosses a curb steeply jumps in range between road and sidewalk; that jump is the curb, not an
+occlusion), and such a run collapses to one place along the line so the windows span both sides.
+Vertical continuity: a ring candidate needs another one in an adjacent ring nearby.
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .config import FeatureConfig
+
+LINE_BREAK = 100.0  # m, arc length between lines: no window (at most 4 side_far) spans two of them
+
+
+def sorted_search(s: np.ndarray, q: np.ndarray, side: str) -> np.ndarray:
+    """np.searchsorted(s, q, side) for sorted s and sorted q, by one stable merge.
+
+    Stable argsort of the two concatenated sorted runs is a single timsort merge; ties put q
+    before s ("left") or after it ("right").
+    """
+    c = np.concatenate([q, s] if side == "left" else [s, q])
+    order = np.argsort(c, kind="stable")
+    rank = np.empty(c.size, dtype=np.int64)
+    rank[order] = np.arange(c.size)
+    rq = rank[:q.size] if side == "left" else rank[s.size:]
+    return rq - np.arange(q.size)
+
+
+def step_jumps(brk: np.ndarray, dxy: np.ndarray, dz: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
+    """Which gaps are a curb step: runs of consecutive gaps with a curb-like net height change.
+
+    A ring sweeping a curb face at range leaves a run of sparse points on the face (each gap a few
+    cm of height and tenths of a metre of range), so the step is judged over the whole run.
+
+    Parameters
+    ----------
+    brk : (M-1,) bool, the gap to the next point on the same line is discontinuous
+    dxy, dz : (M-1,) m, horizontal length and height change of each gap
+
+    Returns
+    -------
+    (M-1,) bool; only the few discontinuous gaps are visited.
+    """
+    k = np.flatnonzero(brk)                                     # (B,) the discontinuous gaps
+    out = np.zeros(brk.shape[0], dtype=bool)
+    if k.size == 0:
+        return out
+    run = np.cumsum(np.concatenate([[True], k[1:] != k[:-1] + 1])) - 1   # (B,) run id of each gap
+    n_run = int(run[-1]) + 1
+    net_dz = np.bincount(run, dz[k], n_run)                     # (R,) m, height change over the run
+    length = np.bincount(run, dxy[k], n_run)                    # (R,) m
+    ok = (np.abs(net_dz) >= cfg.step_min) & (np.abs(net_dz) <= cfg.step_max) & (length <= cfg.jump_max)
+    out[k[ok[run]]] = True
+    return out
+
+
+def line_arc(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring: bool,
+             cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Continuity and arc length of points ordered along lines.
+
+    Parameters
+    ----------
+    p : (M, 3) float64 metres, sensor frame; line (M,) line id; col (M,) column (rings only)
+    ring : the lines are rings (else columns, whose gaps are bounded by column_gap_max)
+
+    Returns
+    -------
+    same : (M-1,) bool, consecutive entries on the same line
+    pair_ok : (M-1,) bool, the gap is continuous (or a curb step)
+    s : (M,) m, horizontal arc length, LINE_BREAK between lines, steps collapsed to zero
+    """
+    m = p.shape[0]
+    x, y = p[:, 0], p[:, 1]
+    same = line[1:] == line[:-1]                                # (M-1,) bool
+    dx, dy = np.diff(x), np.diff(y)                             # (M-1,) m
+    dxy = np.sqrt(dx * dx + dy * dy)                            # (M-1,) m (np.hypot is ~5x slower)
+    if ring:
+        r = np.sqrt(x * x + y * y)                              # (M,) m, horizontal range
+        limit = cfg.continuity_k * np.maximum(r[1:], r[:-1]) * (2 * np.pi / width) * np.maximum(np.diff(col), 1)
+        limit += cfg.continuity_slack                           # (M-1,) m
+        cont = same & (dxy <= limit)
+    else:
+        cont = same & (dxy <= cfg.column_gap_max)
+    step = step_jumps(same & ~cont, dxy, np.diff(p[:, 2]), cfg)
+    inc = np.where(step, 0.0, dxy)        # a swept curb face collapses to one place on the line
+    inc[~same] = LINE_BREAK
+    s = np.empty(m)                                             # (M,) m, arc length
+    s[0] = 0.0
+    np.cumsum(inc, out=s[1:])
+    return same, cont | step, s
+
+
+def vertical_continuity(cand: np.ndarray, cols: int) -> np.ndarray:
+    """Keep candidates with another candidate in an adjacent ring within +-cols columns.
+
+    Parameters
+    ----------
+    cand : (h, W) bool
+    """
+    if cand.shape[0] < 2:
+        return np.zeros_like(cand)
+    c = np.concatenate([np.zeros((cand.shape[0], 1), np.int32), np.cumsum(cand, axis=1, dtype=np.int32)], axis=1)
+    w = cand.shape[1]
+    j = np.arange(w)
+    near = (c[:, np.minimum(j + cols + 1, w)] - c[:, np.maximum(j - cols, 0)]) > 0   # (h, W) bool
+    above = np.concatenate([np.zeros((1, w), bool), near[:-1]])
+    below = np.concatenate([near[1:], np.zeros((1, w), bool)])
+    return cand & (above | below)
+
+
+def vertical_continuity_xy(cand: np.ndarray, xyz: np.ndarray, dist: float) -> np.ndarray:
+    """Keep candidates with another candidate in an adjacent ring within `dist` metres (XY).
+
+    A ring meeting a curb at a shallow angle crosses it tens of columns from where the next
+    ring does, so the neighbour is sought by distance, not by column.
+
+    Parameters
+    ----------
+    cand : (h, W) bool
+    xyz : (h, W, 3) float metres, sensor frame, the same rows
+    """
+    from scipy.spatial import cKDTree
+    flat = np.flatnonzero(cand)                                  # (n,) flat cells (np.argwhere is ~10x slower)
+    rc = np.stack(np.divmod(flat, cand.shape[1]), axis=1)        # (n, 2) row, column
+    out = np.zeros_like(cand)
+    if rc.shape[0] < 2:
+        return out
+    xy = xyz[rc[:, 0], rc[:, 1], :2].astype(np.float64)          # (n, 2) m, sensor frame
+    pairs = cKDTree(xy).query_pairs(dist, output_type="ndarray")  # (P, 2) candidate pairs
+    pairs = pairs[np.abs(rc[pairs[:, 0], 0] - rc[pairs[:, 1], 0]) == 1]
+    keep = rc[np.unique(pairs)]
+    out[keep[:, 0], keep[:, 1]] = True
+    return out

@@ -1,0 +1,127 @@
+"""Stages 5-6: split candidates into left / right by the road directions; RANSAC y = a x^2 + b x + c.
+
+Fits live in the sensor's XY plane (x forward, y left, metres). RANSAC is vectorised over all
+hypotheses and seeded, so a frame always gives the same fit. Optional per-point weights (e.g. a
+CNN curb score) weight the inlier count and the final least-squares refit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import require
+
+NO_FIT = np.full(3, np.nan)
+
+
+@dataclass
+class FitConfig:
+    max_lateral: float = 15.0     # m, |y| of points a side's curb may use (the ego road's curbs)
+    min_x: float = -30.0          # m, points farther behind the ego are not fitted
+    iterations: int = 100         # RANSAC hypotheses per side
+    max_distance: float = 0.1     # m, |y - f(x)| of an inlier
+    min_inliers: int = 30         # points, fewer inliers: no fit
+    min_extent: float = 4.0       # m, inliers must span at least this much in x
+    max_reach_gap: float = 15.0   # m, some inlier lies within this |x| of the ego (a quadratic from
+                                  # points far behind or ahead only extrapolates badly to the ego)
+    max_behind: float = 5.0       # m, the inliers reach at least to x = -max_behind: a curb seen only
+                                  # behind (often a corner's) says little about the road ahead
+    curvature_std: float = 0.0005  # 1/m, prior std of a in the final refit (0: off)
+    max_curvature: float = 0.03   # 1/m, |a| above this (radius < ~17 m) is implausible
+    max_slope: float = 0.35       # 1, |b| above this (19 deg to the heading) is not the ego road
+    max_points: int = 1000        # points scored per hypothesis; more are subsampled (seeded)
+    seed: int = 0                 # RANSAC random seed
+    track_window: float = 0.0     # m, while a side is tracked only points this close to the track fit (0: off)
+    inner_bin: float = 2.0        # m, x bins in which only the innermost curb points are kept...
+    inner_keep: float = 1.0       # m, ...those within this of the bin's smallest |y| (0: off)
+
+    def check(self) -> None:
+        require(self.iterations > 0 and self.max_distance > 0 and self.min_inliers >= 3, "fitting",
+                "iterations > 0, max_distance > 0 m, min_inliers >= 3")
+
+
+def left_of(xy: np.ndarray, forward_deg: float, rear_deg: float) -> np.ndarray:
+    """(N,) bool: the point lies counter-clockwise between the forward and the rear road direction."""
+    az = np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))                 # (N,) deg CCW from forward
+    span = (rear_deg - forward_deg) % 360.0
+    return ((az - forward_deg) % 360.0) < span
+
+
+def innermost(xy: np.ndarray, cfg: FitConfig) -> np.ndarray:
+    """(N,) bool: points of one side within inner_keep of the smallest |y| in their x bin.
+
+    The ego road's curb is the line nearest the ego; sidewalk back edges, side streets and
+    planters lie beyond it, and with more points than an occluded curb they would win RANSAC.
+    """
+    if cfg.inner_keep <= 0 or xy.shape[0] == 0:
+        return np.ones(xy.shape[0], dtype=bool)
+    b = np.floor((xy[:, 0] - xy[:, 0].min()) / cfg.inner_bin).astype(np.int64)   # (N,) bin
+    ay = np.abs(xy[:, 1])
+    low = np.full(int(b.max()) + 1, np.inf)
+    np.minimum.at(low, b, ay)
+    return ay <= low[b] + cfg.inner_keep
+
+
+def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Robust fit of y = a x^2 + b x + c.
+
+    Parameters
+    ----------
+    xy : (N, 2) float metres, sensor frame
+    weights : optional (N,) float >= 0, per-point weights
+
+    Returns
+    -------
+    coef : (3,) float (a, b, c); NaN when rejected
+    inliers : (N,) bool; all False when rejected
+    """
+    n = xy.shape[0]
+    none = (NO_FIT.copy(), np.zeros(n, dtype=bool))
+    if n < max(cfg.min_inliers, 3):
+        return none
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
+    rng = np.random.default_rng(cfg.seed)
+    x, y = xy[:, 0].astype(np.float64), xy[:, 1].astype(np.float64)
+    score_idx = rng.choice(n, cfg.max_points, replace=False) if n > cfg.max_points else np.arange(n)
+    picks = rng.integers(0, n, size=(cfg.iterations, 3))  # (K, 3); repeated picks fail the det test
+    v = np.stack([x[picks] ** 2, x[picks], np.ones_like(x[picks])], axis=-1)           # (K, 3, 3)
+    good = np.abs(np.linalg.det(v)) > 1e-6
+    if not good.any():
+        return none
+    coef = np.linalg.solve(v[good], y[picks[good]][..., None])[..., 0]                   # (K', 3)
+    plausible = (np.abs(coef[:, 0]) <= cfg.max_curvature) & (np.abs(coef[:, 1]) <= cfg.max_slope)
+    if not plausible.any():
+        return none
+    coef = coef[plausible]
+    xs, ys = x[score_idx], y[score_idx]
+    pred = coef[:, :1] * xs ** 2 + coef[:, 1:2] * xs + coef[:, 2:]                     # (K', S) m
+    score = ((np.abs(pred - ys) <= cfg.max_distance) * w[score_idx]).sum(axis=1)
+    best = coef[int(np.argmax(score))]
+    inl = np.abs(np.polyval(best, x) - y) <= cfg.max_distance
+    for _ in range(2):  # refit on the inliers, re-select (weighted least squares)
+        if inl.sum() < 3:
+            return none
+        best = _refit(x[inl], y[inl], w[inl], cfg)
+        inl = np.abs(np.polyval(best, x) - y) <= cfg.max_distance
+    ok = inl.sum() >= cfg.min_inliers and np.ptp(x[inl]) >= cfg.min_extent
+    ok = ok and np.abs(x[inl]).min() <= cfg.max_reach_gap and x[inl].max() >= -cfg.max_behind
+    ok = ok and abs(best[0]) <= cfg.max_curvature and abs(best[1]) <= cfg.max_slope
+    return (best, inl) if ok else none
+
+
+def _refit(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:
+    """Weighted least squares y = a x^2 + b x + c with a zero-mean prior on a (std curvature_std).
+
+    Inliers that cover only a short stretch far behind or ahead pin a poorly; the prior keeps
+    such a fit from bending away when it is extrapolated to the ego (the data outweigh it when
+    they span the ego's surroundings).
+    """
+    sw = np.sqrt(w) / (0.5 * cfg.max_distance)                  # (n,) 1/m, inlier residual scale
+    A = np.stack([x * x, x, np.ones_like(x)], axis=1) * sw[:, None]   # (n, 3)
+    rhs = y * sw
+    if cfg.curvature_std > 0:
+        A = np.vstack([A, [1.0 / cfg.curvature_std, 0.0, 0.0]])
+        rhs = np.append(rhs, 0.0)
+    return np.linalg.lstsq(A, rhs, rcond=None)[0]

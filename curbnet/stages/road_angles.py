@@ -1,0 +1,130 @@
+"""Stage 3: road directions from off-road points with a beam model and toe-finding.
+
+Beam model: in each 1-degree sector the beam length is the horizontal range of the nearest
+obstacle (off-road point), normalized by the beam's reach (`beam_range`); sectors with no
+obstacle count as fully open, and (curbnet's addition) a beam also ends where the drivable surface
+seen in its sector ends, so open ground beside a road is not a road. After a circular median
+filter, toe-finding takes the profile's peaks that stand `min_prominence` above the toes on either
+side and are at least `min_sector_deg` wide at them; peak centres closer than `merge_deg` merge
+(MATLAB's detectRoadAngles: MinSectorSize 10, SectorMergeThreshold 30).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import median_filter
+from scipy.signal import find_peaks
+
+from ..config import require
+
+
+@dataclass
+class RoadAnglesConfig:
+    sector_deg: float = 1.0        # deg, width of one beam sector
+    beam_range: float = 30.0       # m, reach of a beam; obstacles farther away are ignored
+    min_height: float = -1.2       # m, sensor frame; lower off-road points (kerb-side grass) do not block
+    median_size: int = 5           # sectors, circular median filter on the normalized beam length
+    open_fraction: float = 0.8     # normalized beam length at or above which a sector is open
+    min_sector_deg: float = 10.0   # deg, narrowest road segment at its toes (MinSectorSize)
+    min_prominence: float = 0.1    # normalized length a road peak stands above its toes
+    road_extent: bool = True       # a beam also ends where the drivable surface in its sector ends
+    road_slack: float = 3.0        # m, added to the farthest road point (sparse far rings)
+    merge_deg: float = 30.0        # deg, segment centres closer than this merge (SectorMergeThreshold)
+
+    def check(self) -> None:
+        require(0 < self.sector_deg <= 30 and 360 % self.sector_deg == 0, "road_angles",
+                "sector_deg must divide 360")
+        require(self.beam_range > 0 and 0 < self.open_fraction <= 1, "road_angles",
+                "beam_range > 0 m and 0 < open_fraction <= 1")
+
+
+def beam_profile(xyz: np.ndarray, blocking: np.ndarray, cfg: RoadAnglesConfig,
+                 drivable: np.ndarray | None = None) -> np.ndarray:
+    """(S,) normalized beam length in [0, 1] per sector, sector s spanning [s, s+1) * sector_deg CCW.
+
+    The nearest obstacle of a sector is the nearest of its columns' nearest obstacles, so the
+    reduction runs over the (H, W) image's columns first and then over ~W points, not all points.
+
+    Parameters
+    ----------
+    xyz : (H, W, 3) float32 metres, sensor frame
+    blocking : (H, W) bool, off-road cells that block a beam
+    drivable : optional (H, W) bool, Road / Road Marking cells; with it a beam also ends where
+        the road surface seen in its sector ends, so open ground, plazas and sidewalks (on-road,
+        but not road) do not read as roads in sparse scenes without buildings
+    """
+    n_sec = int(round(360.0 / cfg.sector_deg))
+    cols = np.arange(xyz.shape[1])
+    r2 = xyz[..., 0] ** 2 + xyz[..., 1] ** 2                              # (H, W) m^2, float32; sqrt later on W values
+    beam = np.full(n_sec, cfg.beam_range)                                 # (S,) m, open by default
+    _column_extreme(beam, xyz, np.where(blocking, r2, np.inf), cols, np.argmin, np.minimum, cfg, n_sec)
+    if drivable is not None and cfg.road_extent:
+        reach = np.zeros(n_sec)                                           # (S,) m, farthest road seen
+        _column_extreme(reach, xyz, np.where(drivable, r2, -np.inf), cols, np.argmax, np.maximum, cfg, n_sec)
+        beam = np.minimum(beam, np.where(reach > 0, reach + cfg.road_slack, 0.0))
+    return median_filter(beam / cfg.beam_range, size=cfg.median_size, mode="wrap")
+
+
+def _column_extreme(out, xyz, r, cols, arg, ufunc, cfg, n_sec) -> None:
+    """Reduce (H, W) squared ranges r per column (arg: np.argmin/argmax), then into sectors by `ufunc.at`."""
+    row = arg(r, axis=0)                                                  # (W,) the extreme per column
+    rc = r[row, cols].astype(np.float64)                                  # (W,) m^2
+    ok = np.isfinite(rc)
+    rc = np.sqrt(np.where(ok, rc, 0.0))                                   # (W,) m
+    p = xyz[row[ok], cols[ok]]                                            # (n, 3) m
+    az = np.degrees(np.arctan2(p[:, 1], p[:, 0])) % 360.0                 # (n,) deg CCW from forward
+    ufunc.at(out, np.minimum((az / cfg.sector_deg).astype(np.int64), n_sec - 1), np.minimum(rc[ok], cfg.beam_range))
+
+
+def road_angles(xyz: np.ndarray, blocking: np.ndarray, cfg: RoadAnglesConfig,
+                drivable: np.ndarray | None = None) -> np.ndarray:
+    """Centre angles (deg, 0-360 CCW from forward) of the road segments, sorted.
+
+    xyz (H, W, 3) metres, sensor frame; blocking (H, W) bool, the off-road cells that block beams;
+    drivable (H, W) bool, optional road cells (see `beam_profile`).
+
+    Every sector open (no obstacle at all) gives no angles; the caller falls back to 0/180 deg.
+    """
+    prof = beam_profile(xyz, blocking, cfg, drivable)                     # (S,) in [0, 1]
+    n = prof.size
+    if np.ptp(prof) < cfg.min_prominence:
+        return np.zeros(0)            # all open (or all closed): no direction stands out
+    # Toe-finding: peaks of the circular profile, each between two toes (its bases) at least
+    # min_prominence below it; a cross street beside the road ahead is its own peak.
+    tiled = np.concatenate([prof, prof, prof])
+    peaks, props = find_peaks(tiled, height=cfg.open_fraction, prominence=cfg.min_prominence,
+                              width=cfg.min_sector_deg / cfg.sector_deg, rel_height=1.0)
+    keep = (peaks >= n) & (peaks < 2 * n)
+    centres = ((peaks[keep] - n) + 0.5) * cfg.sector_deg % 360.0
+    return merge_angles(np.sort(centres), cfg.merge_deg)
+
+
+def merge_angles(angles: np.ndarray, merge_deg: float) -> np.ndarray:
+    """Merge sorted angles (deg) closer than merge_deg into their circular mean, wrapping at 360."""
+    if angles.size < 2:
+        return angles
+    groups: list[list[float]] = [[angles[0]]]
+    for a in angles[1:]:  # a few segments per frame, never per point
+        (groups[-1].append(a) if a - groups[-1][-1] < merge_deg else groups.append([a]))
+    if len(groups) > 1 and groups[0][0] + 360.0 - groups[-1][-1] < merge_deg:
+        groups[0] = groups.pop() + groups[0]
+    rad = [np.radians(g) for g in groups]
+    return np.sort([np.degrees(np.arctan2(np.sin(g).mean(), np.cos(g).mean())) % 360.0 for g in rad])
+
+
+def count_ahead_behind(angles: np.ndarray) -> tuple[int, int]:
+    """Road segments ahead (|angle| < 90 deg) and behind (|angle| > 90 deg); sideways ones count as neither."""
+    c = np.cos(np.radians(angles))
+    return int((c > 1e-6).sum()), int((c < -1e-6).sum())
+
+
+def forward_rear(angles: np.ndarray) -> tuple[float, float]:
+    """The road directions nearest forward (0 deg) and nearest rear (180 deg); 0/180 when missing."""
+    if angles.size == 0:
+        return 0.0, 180.0
+    d0 = np.abs((angles + 180.0) % 360.0 - 180.0)       # deg from forward
+    d180 = np.abs(angles % 360.0 - 180.0)               # deg from rear
+    fwd = float(angles[np.argmin(d0)]) if d0.min() < 60 else 0.0
+    rear = float(angles[np.argmin(d180)]) if d180.min() < 60 else 180.0
+    return fwd, rear

@@ -1,0 +1,108 @@
+"""Stages 1-2: the region of interest around the ego and the on-road / off-road split from labels.
+
+The ROI is a box in the sensor frame, as wide as the 30 m range on which curb truth is scored, so
+curbs at corners and cross streets are searched too (the quadratics later keep to the ego road).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..classes import DRIVABLE_IDS, ON_ROAD_IDS
+from ..config import require
+
+
+@dataclass
+class RoiConfig:
+    x_min: float = -30.0      # m, sensor frame, behind the ego
+    x_max: float = 30.0       # m, ahead
+    y_min: float = -30.0      # m, right
+    y_max: float = 30.0       # m, left
+    z_min: float = -5.0       # m, below the sensor (road far below on a downhill)
+    z_max: float = 3.0        # m, above the sensor (off-road obstacles for the beam model)
+    min_range: float = 2.0    # m, horizontal; closer returns hit the ego vehicle
+
+    def check(self) -> None:
+        require(self.x_min < self.x_max and self.y_min < self.y_max and self.z_min < self.z_max,
+                "roi", "each *_min must be below its *_max")
+        require(self.min_range >= 0, "roi", "min_range must be >= 0 m")
+
+
+def roi_mask(xyz: np.ndarray, valid: np.ndarray, cfg: RoiConfig) -> np.ndarray:
+    """Cells inside the ROI box.
+
+    Parameters
+    ----------
+    xyz : (H, W, 3) float32 metres, sensor frame
+    valid : (H, W) bool, a return in the cell
+
+    Returns
+    -------
+    (H, W) bool
+    """
+    # Contiguous copies (scratch, overwritten below): comparisons on the interleaved (H, W, 3)
+    # channels run ~9x slower.
+    x, y, z = (xyz[..., k].copy() for k in range(3))        # (H, W) m each, sensor frame
+    inside = x >= cfg.x_min
+    inside &= x <= cfg.x_max
+    inside &= y >= cfg.y_min
+    inside &= y <= cfg.y_max
+    inside &= z >= cfg.z_min
+    inside &= z <= cfg.z_max
+    inside &= valid
+    x *= x
+    y *= y
+    x += y                                                  # (H, W) m^2, horizontal range squared
+    inside &= x >= cfg.min_range ** 2
+    return inside
+
+
+def split_on_off(labels: np.ndarray, roi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """On-road (Ground, Road, Road Marking, Sidewalk) and off-road cells inside the ROI.
+
+    Parameters
+    ----------
+    labels : (H, W) uint8 curbnet ids, 0 = no return
+    roi : (H, W) bool
+
+    Returns
+    -------
+    on_road, off_road : (H, W) bool each; no-return cells are in neither
+    """
+    on = class_mask(labels, ON_ROAD_IDS)
+    return roi & on, roi & ~on & (labels != 0)
+
+
+def road_rows(on_road: np.ndarray) -> slice:
+    """Rows from the highest one holding an on-road cell to the bottom; only these see the road."""
+    rows = np.flatnonzero(on_road.any(axis=1))
+    return slice(int(rows[0]), on_road.shape[0]) if rows.size else slice(0, 0)
+
+
+def class_mask(labels: np.ndarray, ids: tuple) -> np.ndarray:
+    """(H, W) bool, cells whose label is one of `ids` (labels (H, W) uint8 curbnet ids).
+
+    Consecutive ids (on-road: Ground .. Sidewalk; drivable: Road, Road Marking) are one wrapping
+    uint8 subtraction and compare, ~20x faster than a lookup table indexed by the labels; other
+    id sets use the table through np.take (still ~3x faster than table[labels]).
+    """
+    lo, n = min(ids), len(set(ids))
+    if labels.dtype == np.uint8 and max(ids) - lo + 1 == n:
+        return np.subtract(labels, lo, dtype=np.uint8) < n      # ids below lo wrap to >= 256 - lo
+    lut = np.zeros(256, dtype=bool)                             # (256,) curbnet id -> in ids
+    lut[list(ids)] = True
+    return np.take(lut, labels)
+
+
+def drivable_cells(labels: np.ndarray, roi: np.ndarray) -> np.ndarray:
+    """(H, W) bool, Road / Road Marking cells inside the ROI (for the road angles' road extent)."""
+    return roi & class_mask(labels, DRIVABLE_IDS)
+
+
+def cell_points(xyz: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(n, 3) points of the mask cells, row-major, as xyz[mask] (np.compress: ~5-15x faster).
+
+    xyz : (H, W, 3) metres; mask : (H, W) bool
+    """
+    return np.compress(mask.reshape(-1), xyz.reshape(-1, xyz.shape[-1]), axis=0)

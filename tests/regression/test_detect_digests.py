@@ -1,0 +1,30 @@
+"""`curbnet detect` gives the recorded outputs, to the bit (digests in detect_digests.json).
+
+The digests were recorded before the layout move (issue 17), so a refactor that changes any
+output fails here. A change of behaviour that is meant re-records them (`python
+tests/regression/digests.py`) in its own commit, which says why.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from digests import RECORD, detect_digests, pandaset_subset, sim_sequence
+
+
+@pytest.fixture(scope="module")
+def recorded() -> dict:
+    return json.loads(RECORD.read_text())
+
+
+def test_simulated_sequence_outputs_unchanged(recorded, tmp_path):
+    got = detect_digests(sim_sequence(tmp_path / "sim"), tmp_path)
+    assert got == recorded["sim_intersection_gt"]
+
+
+def test_pandaset_first_frames_outputs_unchanged(recorded, pandaset_root, tmp_path):
+    got = detect_digests(pandaset_subset(pandaset_root, tmp_path / "ps"), tmp_path)
+    want = recorded["pandaset_002_first20_gt"]
+    assert sorted(got) == sorted(want)
+    assert [k for k in want if got[k] != want[k]] == []

@@ -1,0 +1,235 @@
+import numpy as np
+
+from curbnet.stages.features import FeatureConfig, curb_features, vertical_continuity
+from curbnet.stages.roi import RoiConfig, roi_mask, split_on_off
+from synthetic_scan import make_scan
+
+
+def _run(scan, cfg=FeatureConfig(), score=None):
+    roi = roi_mask(scan.xyz, scan.valid, RoiConfig())
+    on, _ = split_on_off(scan.labels, roi)
+    return curb_features(scan.xyz, on, cfg, score)
+
+
+def test_candidates_lie_on_the_curbs():
+    scan = make_scan(noise=0.01)
+    curb, foot = _run(scan)
+    y = scan.xyz[curb][:, 1]
+    assert curb.sum() > 300
+    assert np.mean(np.abs(np.abs(y) - 5.0) < 0.3) > 0.95
+    assert (foot <= curb).all() and foot.sum() > 100
+    # Both sides, ahead and behind.
+    p = scan.xyz[curb]
+    for sx in (1, -1):
+        for sy in (1, -1):
+            assert ((np.sign(p[:, 0]) == sx) & (np.sign(p[:, 1]) == sy)).sum() > 20
+
+
+def test_far_steep_crossings_are_kept():
+    # Beyond 15 m the rings cross the curb steeply: the road/sidewalk range jump must survive.
+    scan = make_scan(noise=0.01)
+    curb, _ = _run(scan)
+    r = np.hypot(scan.xyz[..., 0], scan.xyz[..., 1])
+    assert (curb & (r > 15) & (r < 30)).sum() > 40
+
+
+def test_no_curb_no_candidates_on_crowned_sloped_road():
+    scan = make_scan(left=40.0, right=-40.0, wall=60.0, noise=0.01)
+    xyz = scan.xyz.copy()
+    y = xyz[..., 1]
+    # A 2.5 % cross-slope plus a 10 cm crown over a 10 m road: no curb anywhere.
+    xyz[..., 2] += np.where(scan.valid, 0.025 * y - 0.1 * np.clip(np.abs(y) / 5.0, 0, 1) ** 2, 0)
+    scan.xyz = xyz.astype(np.float32)
+    curb, _ = _run(scan)
+    assert curb.sum() < 10
+
+
+def test_score_gates_candidates():
+    scan = make_scan()
+    base, _ = _run(scan)
+    gated, _ = _run(scan, score=np.zeros(scan.shape, np.float32))
+    assert base.any() and not gated.any()
+    plain = FeatureConfig(limit_at_min=1.0, limit_at_confident=1.0)       # gate only
+    kept, _ = _run(scan, plain, score=np.ones(scan.shape, np.float32))
+    assert (kept == base).all()
+
+
+def test_confident_score_relaxes_and_a_weak_one_tightens_the_limits():
+    from curbnet.stages.features import limit_scale
+    cfg = FeatureConfig(score_min=0.5, score_confident=0.9, limit_at_min=1.5, limit_at_confident=0.5)
+    assert np.allclose(limit_scale(np.array([0.0, 0.5, 0.7, 0.9, 1.0]), cfg), [1.5, 1.5, 1.0, 0.5, 0.5])
+    low = make_scan(curb_height=0.035, noise=0.003)       # below the 5 cm height_min
+    none, _ = _run(low)
+    relaxed, _ = _run(low, cfg, score=np.ones(low.shape, np.float32))
+    assert none.sum() < relaxed.sum() / 10 and relaxed.any()
+    tall = make_scan(curb_height=0.06, noise=0.003)       # 6 cm: passes 5 cm, fails 1.5 x 5 cm
+    base, _ = _run(tall)
+    tight, _ = _run(tall, cfg, score=np.full(tall.shape, 0.5, np.float32))
+    assert base.any() and tight.sum() < base.sum() / 10
+
+
+def test_vertical_continuity():
+    cand = np.zeros((3, 40), bool)
+    cand[0, 5] = cand[1, 9] = True      # within 12 columns of each other: both kept
+    cand[2, 35] = True                  # alone
+    out = vertical_continuity(cand, 12)
+    assert out[0, 5] and out[1, 9] and not out[2, 35]
+    assert not vertical_continuity(cand, 2)[0, 5]
+
+
+def test_sorted_search_matches_numpy_including_ties():
+    from curbnet.stages.features import sorted_search
+    rng = np.random.default_rng(0)
+    s = np.cumsum(rng.choice([0.0, 0.05, 0.3, 2.0], 5000))      # repeated values (collapsed faces)
+    for d in (-1.2, -0.1, 0.0, 0.1, 1.2):
+        for side in ("left", "right"):
+            assert np.array_equal(sorted_search(s, s + d, side), np.searchsorted(s, s + d, side))
+
+
+def test_feet_lie_on_the_curb_bottom_edge():
+    scan = make_scan(noise=0.01)                         # vertical faces at |y| = 5 m, road at z = -1.8 m
+    _, foot = _run(scan)
+    p = scan.xyz[foot]
+    assert len(p) > 100
+    assert np.median(np.abs(np.abs(p[:, 1]) - 5.0)) < 0.05
+    assert np.median(p[:, 2]) < -1.8 + 0.03             # road level, not the sidewalk top
+
+
+def _line(z_of_y, y=None):
+    """One column-like line of points at x = 10 m crossing y (m), and its line_candidates."""
+    from curbnet.stages.features import line_candidates
+    y = np.arange(2.0, 9.0, 0.05) if y is None else y
+    p = np.column_stack([np.full(y.size, 10.0), y, z_of_y(y)])
+    zero = np.zeros(y.size, np.int64)
+    return p, line_candidates(p, zero, zero, 1856, False, FeatureConfig())
+
+
+def test_a_step_down_away_from_the_road_is_no_foot():
+    p, (curb, fit) = _line(lambda y: np.where(y < 5.0, 0.0, 0.15))        # rises away from the ego
+    assert fit.any() and np.all(np.abs(p[fit, 1] - 5.0) < 0.15) and np.all(p[fit, 2] < 0.05)
+    _, (curb, fit) = _line(lambda y: np.where(y < 5.0, 0.15, 0.0))        # drops away: a sidewalk's back edge
+    assert curb.any() and not fit.any()
+
+
+def test_a_smeared_face_is_a_step_but_a_steady_slope_is_not():
+    # A ring meeting a curb at a shallow angle climbs 0.15 m over 0.8 m of arc; the common-slope
+    # model alone absorbs it, the ramp test (flat beyond both ends) finds it. Range noise (1 cm,
+    # seeded) as on a real ring.
+    noise = np.random.default_rng(0).normal(0, 0.01, 140)
+    ramp = lambda y: np.clip((y - 4.5) / 0.8, 0, 1) * 0.15 + noise      # noqa: E731
+    cfg = FeatureConfig()
+    p, (curb, fit) = _line(ramp)
+    assert curb.any() and fit.any() and np.all(p[fit, 2] < 0.15 * cfg.face_fraction + 0.05)
+    assert np.all((p[fit, 1] > 4.2) & (p[fit, 1] < 4.8))              # the foot end of the ramp
+    _, (curb, _) = _line(lambda y: 0.06 * y + noise)                 # a 6 % slope the whole way
+    assert not curb.any()
+    import dataclasses
+    no_ramp = dataclasses.replace(cfg, ramp_flat_ratio=0.0)
+    from curbnet.stages.features import line_candidates
+    zero = np.zeros(p.shape[0], np.int64)
+    assert not line_candidates(p, zero, zero, 1856, False, no_ramp)[0].any()
+
+
+def test_vertical_continuity_by_distance():
+    from curbnet.stages.features import vertical_continuity_xy
+    xyz = np.zeros((3, 100, 3), np.float32)
+    xyz[..., 0] = np.arange(100)[None, :] * 0.1                   # x = 0.1 m per column
+    cand = np.zeros((3, 100), bool)
+    cand[0, 10] = cand[1, 30] = True                             # 20 columns but 2 m apart: kept
+    cand[2, 90] = True                                           # 6 m from the others: dropped
+    out = vertical_continuity_xy(cand, xyz, 2.5)
+    assert out[0, 10] and out[1, 30] and not out[2, 90]
+
+
+def _scan_lines(scan):
+    """The ring-order and column-order lines curb_features builds: (p, line, col, ring) each."""
+    from curbnet.stages.roi import road_rows
+    roi = roi_mask(scan.xyz, scan.valid, RoiConfig())
+    on, _ = split_on_off(scan.labels, roi)
+    rows = road_rows(on)
+    sub, w = on[rows], on.shape[1]
+    flat = scan.xyz[rows].reshape(-1, 3)
+    idx = np.flatnonzero(sub)
+    tidx = np.flatnonzero(sub.T)
+    cell = (tidx % sub.shape[0]) * w + tidx // sub.shape[0]
+    return [(flat[idx].astype(np.float64), idx // w, idx % w, True),
+            (flat[cell].astype(np.float64), tidx // sub.shape[0], tidx // sub.shape[0], False)]
+
+
+def test_subset_fast_paths_agree_with_whole_line_computation(monkeypatch):
+    # Columns are computed on the entries that can hold windows, steps on the entries with full
+    # windows; forcing whole-line or subset computation everywhere must not change a cell.
+    from curbnet.stages.features import line_windows
+    from curbnet.stages.features import line_candidates
+    cars = ((6.0, 10.5, -4.8, -3.0, 1.5), (-12.0, -8.0, 3.1, 4.9, 1.6))
+    scan = make_scan(noise=0.01, cars=cars, curvature=0.004)
+    cfg = FeatureConfig()
+    for p, line, col, ring in _scan_lines(scan):
+        ref = line_candidates(p, line, col, 1856, ring, cfg)
+        assert ref[0].any()
+        for dense in (-1.0, 2.0):     # every subset whole / every subset as indices
+            monkeypatch.setattr(line_windows, "DENSE", dense)
+            got = line_candidates(p, line, col, 1856, ring, cfg)
+            assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+        monkeypatch.undo()
+
+
+def test_ramp_step_matches_the_whole_array_test_and_floor_only_drops_steps_below_it():
+    from curbnet.stages.features.height_step import ramp_step
+    from curbnet.stages.features.line_windows import SideWindows, WindowEdges, prefix_sums
+    from curbnet.stages.features.ring_continuity import line_arc
+    cfg = FeatureConfig()
+    p, line, col, ring = _scan_lines(make_scan(noise=0.01))[0]
+    p[:, 2] += 0.06 * np.sin(1.3 * p[:, 0]) + 0.05 * np.cos(0.9 * p[:, 1])   # bumps: windows that are not flat
+    s = line_arc(p, line, col, 1856, ring, cfg)[2]
+    edges = WindowEdges(s)
+    cz = prefix_sums(p[:, 2])
+
+    def mean(lo, hi):           # every entry's window [s + lo, s + hi)
+        i0, i1 = edges.at(lo), edges.at(hi)
+        return (cz[i1] - cz[i0]) / np.maximum(i1 - i0, 1), i1 - i0 >= cfg.min_side_points
+    want = np.zeros(s.size)     # the ramp test on every entry, every window at once
+    for k in cfg.ramp_scales:
+        far, near = cfg.side_far * k, cfg.side_near
+        (b, okb), (a, oka), (ob, okob), (oa, okoa) = mean(-far, -near), mean(near, far), mean(-2 * far, -far), mean(far, 2 * far)
+        step = np.abs(a - b)
+        flat = (np.abs(ob - b) <= cfg.ramp_flat_ratio * step) & (np.abs(oa - a) <= cfg.ramp_flat_ratio * step)
+        want = np.maximum(want, np.where(okb & oka & okob & okoa & flat, step, 0.0))
+    w = SideWindows.build(edges, cz, cfg)
+    assert (want >= cfg.height_min).sum() > 10
+    assert np.array_equal(ramp_step(cz, edges, w, cfg, -np.inf), want)
+    assert np.array_equal(ramp_step(cz, edges, w, cfg, cfg.height_min), np.where(want >= cfg.height_min, want, 0.0))
+
+
+def test_window_edges_are_searchsorted_for_all_and_subsets():
+    from curbnet.stages.features.line_windows import WindowEdges
+    rng = np.random.default_rng(1)
+    s = np.cumsum(rng.choice([0.0, 0.02, 0.05, 0.3, 100.0], 3000, p=[0.1, 0.4, 0.3, 0.19, 0.01]))
+    sub = np.sort(rng.choice(s.size, 400, replace=False))
+    for d in (-4.805, -1.205, -0.105, 0.105, 1.205, 2.405):
+        e = WindowEdges(s)
+        assert np.array_equal(e.at(d), np.searchsorted(s, s + d, "left"))
+        assert np.array_equal(WindowEdges(s).at(d, sub), e.at(d)[sub])
+        assert np.array_equal(WindowEdges(s, sub).at(d), e.at(d)[sub])
+        assert np.array_equal(WindowEdges(s).restrict(sub).at(d), e.at(d)[sub])
+
+
+def test_step_jumps_and_mark_ranges_match_whole_array_forms():
+    from curbnet.stages.features.line_windows import mark_ranges
+    from curbnet.stages.features.ring_continuity import step_jumps
+    cfg = FeatureConfig()
+    rng = np.random.default_rng(2)
+    brk = rng.random(2000) < 0.2
+    dxy, dz = rng.uniform(0, 1.5, 2000), rng.normal(0, 0.08, 2000)
+    start = brk & ~np.concatenate([[False], brk[:-1]])      # runs of consecutive gaps, whole-array
+    run = np.cumsum(start) - 1
+    net = np.bincount(run[brk], dz[brk], run[-1] + 1)
+    length = np.bincount(run[brk], dxy[brk], run[-1] + 1)
+    ok = (np.abs(net) >= cfg.step_min) & (np.abs(net) <= cfg.step_max) & (length <= cfg.jump_max)
+    assert np.array_equal(step_jumps(brk, dxy, dz, cfg), brk & ok[np.maximum(run, 0)])
+    lo = rng.integers(0, 480, 30)
+    hi = lo + rng.integers(0, 20, 30)
+    mark = np.zeros(501, np.int64)
+    np.add.at(mark, lo, 1)
+    np.add.at(mark, hi, -1)
+    assert np.array_equal(mark_ranges(500, lo, hi), np.cumsum(mark[:-1]) > 0)
