@@ -56,6 +56,10 @@ class CurbResult:
     right_inliers: np.ndarray      # (H, W) bool
     left_tracked: np.ndarray       # (3,) float after the Kalman filter; NaN when not tracking
     right_tracked: np.ndarray      # (3,)
+    left_cov: np.ndarray           # (3, 3) covariance of left_tracked (a, b, c); NaN when not tracking
+    right_cov: np.ndarray          # (3, 3)
+    left_support: np.ndarray       # (2,) m, x range (sensor frame) of the points the left fit rests on; NaN: no fit
+    right_support: np.ndarray      # (2,)
     road_angles: np.ndarray        # (K,) deg, 0-360 CCW from forward, road segment centres
     n_ahead: int                   # road segments ahead of the ego
     n_behind: int                  # road segments behind
@@ -150,7 +154,7 @@ class CurbDetector:
         near = (np.abs(pts[:, 1]) <= cfg.fitting.max_lateral) & (pts[:, 0] >= cfg.fitting.min_x)
         cur = np.zeros(pts.shape[0], dtype=bool)
         cur[-cand_xyz.shape[0]:] = cand_xyz.shape[0] > 0                   # the current frame's points
-        fits, inliers, support = {}, {}, {}
+        fits, inliers, support, span = {}, {}, {}, {}
         for side, mask in (("left", is_left & near), ("right", ~is_left & near)):
             track = getattr(self.tracker, side).kf
             support[side] = track is not None and int(np.sum(
@@ -165,6 +169,9 @@ class CurbDetector:
                 log.debug("%s: no %s curb fit", scan.name, side)
             sel = np.zeros(pts.shape[0], dtype=bool)
             sel[np.flatnonzero(mask)[inl]] = True
+            # Where the fit has data (queued frames included): beyond it the curve is extrapolated.
+            span[side] = (np.array([pts[sel, 0].min(), pts[sel, 0].max()]) if np.isfinite(coef).all() and sel.any()
+                          else np.full(2, np.nan))
             img = np.zeros(scan.shape, dtype=bool)
             img[foot] = sel[cur]
             fits[side], inliers[side] = coef, img
@@ -181,7 +188,9 @@ class CurbDetector:
         return CurbResult(curb=curb, curb_points=curb_points,
                           left=fits["left"], right=fits["right"],
                           left_inliers=inliers["left"], right_inliers=inliers["right"],
-                          left_tracked=lt, right_tracked=rt, road_angles=angles,
+                          left_tracked=lt, right_tracked=rt,
+                          left_cov=self.tracker.left.covariance(), right_cov=self.tracker.right.covariance(),
+                          left_support=span["left"], right_support=span["right"], road_angles=angles,
                           n_ahead=n_ahead, n_behind=n_behind, tracking=state, timings=tm)
 
     def _near_fits(self, xyz: np.ndarray, on_road: np.ndarray, fits: dict, inliers: dict) -> np.ndarray:

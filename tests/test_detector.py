@@ -16,6 +16,16 @@ def _check_result(r: CurbResult, scan: Scan):
     for v in (r.left, r.right, r.left_tracked, r.right_tracked):
         assert v.shape == (3,)
     assert (r.left_inliers <= r.curb).all() and (r.right_inliers <= r.curb).all()
+    for side in ("left", "right"):
+        fit, cov, span = getattr(r, side), getattr(r, f"{side}_cov"), getattr(r, f"{side}_support")
+        assert cov.shape == (3, 3) and span.shape == (2,)
+        assert np.isfinite(cov).all() == np.isfinite(getattr(r, f"{side}_tracked")).all()
+        assert np.isfinite(span).all() == np.isfinite(fit).all()
+        if np.isfinite(cov).all():
+            assert np.allclose(cov, cov.T) and (np.linalg.eigvalsh(cov) > 0).all()
+        if np.isfinite(span).all():   # the support covers this frame's inliers
+            xs = scan.xyz[getattr(r, f"{side}_inliers"), 0]
+            assert span[0] <= span[1] and (xs.size == 0 or (span[0] <= xs.min() + 1e-4 and xs.max() <= span[1] + 1e-4))
     assert {"roi", "features", "registration", "fitting", "tracking"} <= set(r.timings)
 
 
@@ -27,6 +37,7 @@ def test_straight_street_end_to_end():
     assert np.allclose(r.left, [0, 0, 5.0], atol=[2e-3, 0.02, 0.1])
     assert np.allclose(r.right, [0, 0, -5.0], atol=[2e-3, 0.02, 0.1])
     assert r.tracking == "tracking" and np.allclose(r.left_tracked[2], 5.0, atol=0.1)
+    assert np.sqrt(r.left_cov[2, 2]) < 0.1 and r.left_support[1] - r.left_support[0] > 10   # metres
     assert r.n_ahead == 1 and r.n_behind == 1
     assert len(det.queue) == 4 and det.queue.maxlen == DetectorConfig().queue_frames
 

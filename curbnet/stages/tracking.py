@@ -70,6 +70,12 @@ class SideTrack:
     def reset(self) -> None:
         self.kf, self.misses, self.unsupported = None, 0, 0
 
+    def covariance(self) -> np.ndarray:
+        """(3, 3) covariance of the tracked (a, b, c) (units 1/m, 1, m squared and crossed); NaN when not tracked."""
+        if self.kf is None:
+            return np.full((3, 3), np.nan)
+        return np.array(self.kf.P[:3, :3], dtype=float)
+
     def move(self, T: np.ndarray) -> None:
         """Carry the tracked curve into the next sensor frame by the (4, 4) rigid motion T
         (previous frame -> current frame): a heading change otherwise swings the curve by tens of
