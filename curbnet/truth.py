@@ -3,13 +3,16 @@
 PandaSet has no curb class, so curb truth is derived by one rule, a pure function of a scan's
 points and 13-class labels that serves any labelled dataset:
 
-    A curb point is a valid Road, Road Marking or Sidewalk point within 30 m (horizontal range) that
-    lies within 0.15 m, along its ring or across rings (same column), of a road/sidewalk transition,
-    where the sidewalk seen 0.1-1.2 m beyond the transition stands 0.05-0.40 m above the road seen
-    0.1-1.2 m before it.
+    A curb point is a valid Road, Road Marking, Sidewalk or Ground point within 30 m (horizontal
+    range) that lies within 0.15 m, along its ring or across rings (same column), of a transition
+    from road to a raised side (Sidewalk, or Ground), where the raised side seen 0.1-1.2 m beyond
+    the transition stands 0.05-0.40 m above the road seen 0.1-1.2 m before it.
 
 Why: annotators label the curb face Sidewalk, so the face and its top and bottom edges are the
-points next to the last road point of a ring. The height test keeps flush boundaries out
+points next to the last road point of a ring. PandaSet labels raised medians, planting strips and
+traffic islands Ground (SemanticKITTI: terrain and other-ground, both curbnet Ground), and their
+edges are curbs just as a sidewalk's are; `CurbTruthRule(raised_ids=(SIDEWALK,))` gives the
+sidewalk-only rule of earlier releases. The height test keeps flush boundaries out
 (driveways, ramps, curb cuts, painted edges). Transitions across a gap of more than 1.5 m
 (occlusion) are not curbs (0.4 m across rings, where the gap bounds how far a truth point may lie
 from the curb); up to that the gap is allowed, because a ring that crosses a curb at a
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .classes import DRIVABLE_IDS, SIDEWALK
+from .classes import DRIVABLE_IDS, GROUND, SIDEWALK
 from .rings import RingOrder, window_sum
 from .scan import Scan
 
@@ -40,6 +43,7 @@ class CurbTruthRule:
     max_gap_across_m: float = 0.4  # the same across rings: the curb lies between the two points
     min_side_points: int = 2       # points needed in each height window, along a ring
     min_side_points_across: int = 1  # the same across rings (rings lie ~0.5 m apart at 20 m)
+    raised_ids: tuple = (SIDEWALK, GROUND)  # classes of the raised side of a curb (the road is DRIVABLE_IDS)
 
 
 def curb_truth(scan: Scan, labels: np.ndarray | None = None, rule: CurbTruthRule = CurbTruthRule()) -> np.ndarray:
@@ -47,7 +51,7 @@ def curb_truth(scan: Scan, labels: np.ndarray | None = None, rule: CurbTruthRule
     labels = scan.labels if labels is None else labels
     if labels is None:
         raise ValueError("curb truth needs labels")
-    surface = scan.valid & (np.isin(labels, DRIVABLE_IDS) | (labels == SIDEWALK))
+    surface = scan.valid & np.isin(labels, DRIVABLE_IDS + tuple(rule.raised_ids))
     along = _transitions(scan.xyz, labels, surface, rule, rule.min_side_points, rule.max_gap_m)
     across = _transitions(scan.xyz.transpose(1, 0, 2), labels.T, surface.T, rule,
                           rule.min_side_points_across, rule.max_gap_across_m).T
@@ -56,7 +60,7 @@ def curb_truth(scan: Scan, labels: np.ndarray | None = None, rule: CurbTruthRule
 
 def _transitions(xyz: np.ndarray, labels: np.ndarray, surface: np.ndarray, rule: CurbTruthRule,
                  min_side: int, max_gap: float) -> np.ndarray:
-    """Curb cells at road/sidewalk transitions along the rows of (H, W) arrays (pass transposes for columns)."""
+    """Curb cells at road/raised-side transitions along the rows of (H, W) arrays (pass transposes for columns)."""
     h, w = surface.shape
     out = np.zeros(h * w, dtype=bool)
     ring = RingOrder.from_mask(xyz, surface)
@@ -64,7 +68,7 @@ def _transitions(xyz: np.ndarray, labels: np.ndarray, surface: np.ndarray, rule:
         return out.reshape(h, w)
     lab = labels.reshape(-1)[ring.flat]
     road = np.isin(lab, DRIVABLE_IDS)                                  # (M,) bool
-    walk = lab == SIDEWALK                                             # (M,) bool
+    walk = np.isin(lab, rule.raised_ids)                               # (M,) bool, the raised side
     z = ring.xyz[:, 2]                                                 # (M,) metres
 
     # Transitions between entry i and i+1 of the same ring.

@@ -1,13 +1,13 @@
 import numpy as np
 
 from curbnet import pandar64
-from curbnet.classes import DRIVABLE_IDS, ROAD, SIDEWALK
+from curbnet.classes import DRIVABLE_IDS, GROUND, ROAD, SIDEWALK
 from curbnet.scan import Scan
-from curbnet.truth import curb_truth
+from curbnet.truth import CurbTruthRule, curb_truth
 
 
-def step_scan(step_m: float) -> Scan:
-    """Flat road up to y = 5 m, then a sidewalk raised by step_m, seen by the Pandar64 from 1.9 m."""
+def step_scan(step_m: float, raised: int = SIDEWALK) -> Scan:
+    """Flat road up to y = 5 m, then a side of class `raised` lifted by step_m, seen by the Pandar64 from 1.9 m."""
     el = np.radians(pandar64.ELEVATION_DEG)[:, None]
     az = np.radians(pandar64.column_azimuth_deg())[None, :]
     dx, dy, dz = np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)
@@ -18,7 +18,7 @@ def step_scan(step_m: float) -> Scan:
     valid = (dz < 0) & (t < 80) & ~(on_walk & (t * dy < 5.0))  # the hidden strip behind the step
     t = np.where(valid, t, 0.0)
     xyz = np.stack([t * dx, t * dy, t * dz], -1)
-    labels = np.where(valid, np.where(on_walk, SIDEWALK, ROAD), 0).astype(np.uint8)
+    labels = np.where(valid, np.where(on_walk, raised, ROAD), 0).astype(np.uint8)
     return Scan(xyz.astype(np.float32), np.zeros(valid.shape, np.float32), valid, labels)
 
 
@@ -29,6 +29,15 @@ def test_raised_sidewalk_gives_curb_on_the_boundary():
     y = scan.xyz[..., 1][curb]
     assert np.all(np.abs(y - 5.0) < 0.45)
     assert np.all(np.hypot(scan.xyz[..., 0], scan.xyz[..., 1])[curb] <= 30.0)
+
+
+def test_raised_ground_counts_like_a_sidewalk():
+    # PandaSet labels raised medians and planting strips Ground: their edges are curbs too.
+    walk, ground = curb_truth(step_scan(0.12)), curb_truth(step_scan(0.12, raised=GROUND))
+    assert ground.sum() > 20 and np.array_equal(walk, ground)
+    assert curb_truth(step_scan(0.0, raised=GROUND)).sum() == 0          # flush verge: no curb
+    old_rule = CurbTruthRule(raised_ids=(SIDEWALK,))
+    assert curb_truth(step_scan(0.12, raised=GROUND), rule=old_rule).sum() == 0
 
 
 def test_flat_boundary_gives_none():
@@ -43,7 +52,7 @@ def test_real_truth_lies_on_road_sidewalk_boundary(pandaset_seq):
         curb = curb_truth(scan)
         counts.append(int(curb.sum()))
         lab = scan.labels[curb]
-        assert np.isin(lab, DRIVABLE_IDS + (SIDEWALK,)).all()
+        assert np.isin(lab, DRIVABLE_IDS + (SIDEWALK, GROUND)).all()
         # Each truth point has a point of the other class within 1.6 m.
         pts = scan.xyz[curb][:, :2]
         walk = scan.xyz[scan.valid & (scan.labels == SIDEWALK)][:, :2]
