@@ -10,6 +10,26 @@ roi:  # RoiConfig (curbnet.stages.roi)
   z_min: -5.0  # m, below the sensor (road far below on a downhill)
   z_max: 3.0  # m, above the sensor (off-road obstacles for the beam model)
   min_range: 2.0  # m, horizontal; closer returns hit the ego vehicle
+ground:  # GroundConfig (curbnet.stages.ground): the label-free split, used when there are no labels (and by the hybrid)
+  method: columns  # columns: the per-column ground walk over the range image (patchwork: Patchwork++, measured, not the default)
+  min_range: 2.0  # m, horizontal; closer returns (the ego vehicle) are never ground
+  max_elevation_deg: 2.0  # deg, sensor frame: rows whose returns mostly look higher are skipped
+  sensor_height: 0.0  # m above the road; 0: estimated per scan (the most common lowest near return of a column)
+  height_near_m: 10.0  # m, horizontal: the returns the sensor height is estimated from
+  init_tol: 0.2  # m, a column's first ground cell lies within this of the estimated road height...
+  init_slope: 0.04  # 1, ...plus this per metre of range
+  max_slope: 0.15  # 1, steepest ground grade followed (the grade is tracked per column)
+  slope_tol: 0.04  # 1, change of grade allowed per metre between ground cells...
+  max_dev: 0.2  # m, ...up to this much (ground beyond a long occlusion)
+  grade_min_dr: 0.3  # m, the grade is measured between ground cells at least this far apart
+  flat_tol: 0.03  # m, height noise allowed between neighbouring ground cells
+  foot_m: 0.3  # m, horizontal: an obstacle rising within this of its base stands on it;
+  foot_lift: 0.1  # m, its base is ground (weak) only if this close to the ground before it
+  obstacle_height: 0.4  # m, a run of steps rising more than this above its base is an obstacle (its foot too)
+  back_tol: 0.1  # m, a cell closer than the previous ground cell by more than this is not ground
+split:  # SplitConfig (curbnet.stages.roi): how the hybrid's CNN refines the ground model's split
+  veto_confidence: 0.8  # 1, class probability above which an off-road class takes back weak ground
+  sidewalk_confidence: 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable (road angles)
 road_angles:  # RoadAnglesConfig (curbnet.stages.road_angles)
   sector_deg: 1.0  # deg, width of one beam sector
   beam_range: 30.0  # m, reach of a beam; obstacles farther away are ignored
@@ -51,10 +71,12 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   vertical_cols: 12  # columns, a ring candidate needs one in an adjacent ring within this (used when vertical_m is 0)
   vertical_m: 2.5  # m, horizontal: a ring candidate needs one in an adjacent ring this close (a ring meeting a curb at a shallow angle crosses it tens of columns from the next ring's crossing)
   across_rings: true  # also search along columns (curbs the rings run parallel to)
-  score_min: 0.5  # 1, with a curb score, cells below it are no candidates...
-  score_confident: 0.9  # 1, ...and from score_min to this score the lower limits of the tests (height step, height std, smoothness) scale...
-  limit_at_min: 1.0  # ...from this factor (where the CNN barely passes the gate; > 1 tightens)...
+  score_gate: 0.0  # 1, with a curb score, cells below it are no candidates (0: no gate; the score is evidence, not a gate)
+  score_min: 0.5  # 1, from this calibrated curb probability...
+  score_confident: 0.9  # 1, ...to this one the lower limits of the tests (height step, height std, smoothness) scale...
+  limit_at_min: 1.0  # ...from this factor (1: as without a score, so an uninformative score changes nothing)...
   limit_at_confident: 0.5  # ...to this one (where it is sure: a 2.5 cm step suffices instead of 5 cm)
+  score_weight_floor: 0.5  # 1, fit weight of a candidate the CNN scores 0 (weight floor + (1 - floor) * score)
 registration:  # RegistrationConfig (curbnet.stages.registration)
   enabled: true  # false: take the motion from the scans' poses (or identity)
   voxel: 0.5  # m, voxel down-sampling of the previous frame (the ICP target)

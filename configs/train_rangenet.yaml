@@ -1,35 +1,44 @@
 # RangeNet as shipped in curbnet/weights/rangenet.pt:  python train.py --config configs/train_rangenet.yaml
-# CPU, 2 threads, under 20 minutes wall clock including data loading (Lightning max_time stops it).
+# then calibrate its curb score on the validation frames:
+#   python -m curbnet.model.calibrate runs/train/rangenet/best.pt --out curbnet/weights/rangenet.pt
+# CPU, 2 threads, under 20 minutes wall clock including data loading (Lightning max_time stops the fit).
+# Inputs that mean the same on any sensor (curbnet.model.inputs.CHANNELS); synthetic streets drawn
+# from the "train" variation (curbnet.sim.scenarios.VARIATIONS: curbs 4-25 cm, crowns, cross-slopes,
+# mounts 1.5-2.2 m tilted up to 2 deg, noise, beam dropout, reflectivity units, parking).
 name: rangenet
 out_dir: runs/train
-seed: 0
+seed: 0                         # synthetic training seeds: 0 + 1000 i + q (i scenario entry, q sequence)
 resume: ""                      # "last" continues runs/train/rangenet/checkpoints/last.ckpt
-export: curbnet/weights/rangenet.pt
+export: ""                      # the calibrated checkpoint is written by curbnet.model.calibrate
 model:
   widths: [16, 24, 32, 48]      # channels at W/2, W/4, W/8, W/16 (width-only downsampling)
   blocks: [0, 0, 1, 2]
 data:
   pandaset_root: ""             # "" = $CURBNET_DATA/pandaset/002
-  train_frames: "0-44"          # PandaSet 002 split: 00-44 train, 45-49 choose the best epoch,
-  val_frames: "45-49"           # 50-79 test, never seen in training (checked)
+  train_frames: "0-44"          # PandaSet 002 split: 00-44 train, 45-49 choose the best epoch and
+  val_frames: "45-49"           # calibrate, 50-79 test, never seen in training (checked)
   test_frames: "50-79"
-  sim_scenarios: [random, random, random, random, straight, curve, s-curve, intersection, parked-cars, driveways]
+  sim_scenarios: [random, random, random, random, straight, curve, s-curve, intersection, parked-cars, driveways, parked-driveways]
   sim_sequences: 2
   sim_frames: 20
-  sim_stride: 4                 # 5 scans per sequence, 100 synthetic scans
-  sim_ratio: 0.4                # 40 % of training samples are synthetic
+  sim_stride: 4                 # 5 scans per sequence, 110 synthetic scans
+  sim_ratio: 0.5                # half the training samples are synthetic
+  sim_variation: train
+  sim_val_scenarios: [straight, curve, intersection, parked-driveways]
+  sim_val_seed: 50000           # validation streets: seeds 50000 + 1000 i (the generalization set uses 90000+)
   samples_per_epoch: 256
   batch_size: 8
   cache_dir: runs/cache
 augment:
   mirror_p: 0.5
-  yaw_deg: 180.0               # any heading: 45 training frames of one street are few
+  yaw_deg: 180.0                # any heading: 45 training frames of one street are few
   row_drop_p: 0.03
-  intensity_scale: 0.15
-  intensity_noise: 2.0
+  intensity_scale: 0.3          # per-sample gain on the intensity ratio
+  intensity_noise: 2.0          # (RangeNet: a tenth of it on the ratio)
+  intensity_drop_p: 0.3         # 30 % of samples without intensity: the network must not lean on it
   crop_width: 464               # a quarter ring per sample: four times the steps per second
   curb_crop_p: 0.5              # half the crops centred on a curb cell (real curbs: ~5 cells a frame)
-  z_shift_m: 0.2                # sensor height jitter (PandaSet road ~2.2 m below the sensor, sim 2.0 m)
+  z_shift_m: 0.0                # (points layout only)
 loss:
   class_weight_power: 0.5
   max_class_weight: 20.0
@@ -42,7 +51,7 @@ optim:
   warmup_epochs: 1
 trainer:
   max_epochs: 50
-  max_minutes: 16.0
+  max_minutes: 14.0
   accelerator: cpu
   devices: 1                    # cluster: devices 4, strategy ddp, num_nodes 2 (not tested here)
   strategy: auto

@@ -20,7 +20,8 @@ from .stages.fitting import FitConfig, innermost, left_of, ransac_quadratic
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
 from .stages.road_angles import RoadAnglesConfig, count_ahead_behind, forward_rear, road_angles
-from .stages.roi import RoiConfig, cell_points, drivable_cells, roi_mask, split_on_off
+from .stages.ground import GroundConfig, GroundModeller, GroundModel
+from .stages.roi import RoadSplit, RoiConfig, SplitConfig, cell_points, roi_mask, split_from_ground, split_from_labels
 from .scan import Scan
 from .stages.tracking import CurbTracker, TrackConfig
 
@@ -30,6 +31,8 @@ log = logging.getLogger(__name__)
 @dataclass
 class DetectorConfig:
     roi: RoiConfig = field(default_factory=RoiConfig)
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    split: SplitConfig = field(default_factory=SplitConfig)
     road_angles: RoadAnglesConfig = field(default_factory=RoadAnglesConfig)
     features: FeatureConfig = field(default_factory=FeatureConfig)
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
@@ -67,12 +70,24 @@ class CurbResult:
     timings: dict[str, float]      # stage -> ms
 
 
+def fit_weights(score: np.ndarray, floor: float) -> np.ndarray:
+    """(M,) float64 fit weights of one frame's candidates from their (M,) curb probabilities.
+
+    w = floor + (1 - floor) * score, over the frame's largest: a confident candidate counts up to
+    1 / floor times as much as one the CNN gives nothing, and an uninformative score (the same
+    everywhere, a scan unlike the training data) gives every candidate weight 1, as without a score.
+    """
+    w = floor + (1.0 - floor) * np.clip(np.asarray(score, np.float64), 0.0, 1.0)
+    return w / w.max() if w.size else w
+
+
 class CurbDetector:
     """Stateful per-sequence curb detector; see `process`."""
 
     def __init__(self, config: DetectorConfig | None = None):
         self.config = config or DetectorConfig()
         self.tracker = CurbTracker(self.config.tracking)
+        self.ground = GroundModeller(self.config.ground)   # the split when there are no labels
         self.reset()
 
     def reset(self) -> None:
@@ -83,24 +98,33 @@ class CurbDetector:
         self.motion = np.eye(4)  # (4, 4) last current->previous motion, the next ICP's start
         self.queue = CandidateQueue(self.config.queue_frames)   # recent frames' candidates, this frame's coordinates
         self.tracker.reset()
+        self.ground.reset()
+
+    def ground_of(self, scan: Scan) -> GroundModel:
+        """The scan's ground model (config.ground), the label-free split's source."""
+        return self.ground(scan.xyz, scan.valid)
 
     def process(self, scan: Scan, labels: np.ndarray | None = None,
-                curb_score: np.ndarray | None = None) -> CurbResult:
+                curb_score: np.ndarray | None = None, split: RoadSplit | None = None) -> CurbResult:
         """Detect (and track) the curbs of one scan.
 
         Parameters
         ----------
         scan : the frame; frames must come in time order
-        labels : optional (H, W) uint8 curbnet ids; defaults to scan.labels
-        curb_score : optional (H, W) float in [0, 1], a per-cell curb score (e.g. from the CNN) that
-            gates the candidates and weights the fits; ignored when None
+        labels : optional (H, W) uint8 curbnet ids; defaults to scan.labels. Without labels (and
+            without `split`) the on/off-road split comes from the ground model (config.ground)
+        curb_score : optional (H, W) float in [0, 1], a per-cell curb probability (e.g. from the
+            CNN): evidence, not a gate; it weights the fits and relaxes the feature tests' lower
+            limits where it is confident (features.score_min .. score_confident); ignored when None
+        split : optional on/off-road split (e.g. the hybrid's ground model refined by the CNN);
+            used instead of labels, restricted to the ROI
         """
         cfg = self.config
         labels = scan.labels if labels is None else labels
-        if labels is None:
-            raise CurbnetInputError(scan.source or scan.name or None, "no labels: the detector needs per-cell classes")
-        if labels.shape != scan.shape:
+        if labels is not None and labels.shape != scan.shape:
             raise CurbnetInputError(scan.source or scan.name or None, f"labels {labels.shape} do not match the scan {scan.shape}")
+        if split is not None and np.shape(split.on_road) != scan.shape:
+            raise CurbnetInputError(scan.source or scan.name or None, f"split {np.shape(split.on_road)} does not match the scan {scan.shape}")
         if curb_score is not None and np.shape(curb_score) != scan.shape:
             raise CurbnetInputError(scan.source or scan.name or None, f"curb_score {np.shape(curb_score)} does not match the scan {scan.shape}")
         tm: dict[str, float] = {}
@@ -121,7 +145,13 @@ class CurbDetector:
 
         roi = roi_mask(scan.xyz, scan.valid, cfg.roi)                     # (H, W) bool
         lap("roi")
-        on_road, off_road = split_on_off(labels, roi)                     # (H, W) bool each
+        if split is not None:
+            split = RoadSplit(split.on_road & roi, split.off_road & roi, split.drivable & roi)
+        elif labels is not None:
+            split = split_from_labels(labels, roi)
+        else:   # no labels: the ground model's split
+            split = split_from_ground(self.ground_of(scan), scan.valid, roi)
+        on_road, off_road, drivable = split.on_road, split.off_road, split.drivable   # (H, W) bool each
         if not roi.any():
             log.info("%s: empty ROI (no valid return inside it)", scan.name)
         lap("split")
@@ -129,7 +159,6 @@ class CurbDetector:
         if not off_road.any():
             log.info("%s: no off-road points: road angles default to 0/180 deg", scan.name)
         blocking = off_road & (scan.xyz[..., 2] >= cfg.road_angles.min_height)   # (H, W) bool
-        drivable = drivable_cells(labels, roi)                           # (H, W) bool
         angles = road_angles(scan.xyz, blocking, cfg.road_angles, drivable)  # (K,) deg
         n_ahead, n_behind = count_ahead_behind(angles)
         forward, rear = forward_rear(angles)
@@ -145,7 +174,8 @@ class CurbDetector:
 
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
         cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
-        cand_w = np.ones(cand_xyz.shape[0]) if curb_score is None else np.asarray(curb_score, float)[foot]
+        cand_w = (np.ones(cand_xyz.shape[0]) if curb_score is None else   # (M,) fit weights
+                  fit_weights(np.asarray(curb_score)[foot], cfg.features.score_weight_floor))
         self.queue.add(cand_xyz, cand_w)
         pts, wts = self.queue.points()                                     # (sum M, 3) m, (sum M,)
         lap("queue")

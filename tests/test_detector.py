@@ -104,22 +104,35 @@ def test_time_gap_resets_queue_and_tracker(caplog):
 
 def test_bad_input_is_a_clear_error():
     scan = make_scan()
-    bare = Scan(scan.xyz, scan.intensity, scan.valid)
-    with pytest.raises(CurbnetInputError, match="no labels"):
-        CurbDetector().process(bare)
+    with pytest.raises(CurbnetInputError, match="labels"):
+        CurbDetector().process(scan, labels=np.ones((3, 3), np.uint8))
     with pytest.raises(CurbnetInputError, match="curb_score"):
         CurbDetector().process(scan, curb_score=np.ones((3, 3)))
 
 
-def test_curb_score_plugs_in():
+def test_curb_score_is_evidence():
     scan = make_scan()
-    none = CurbDetector().process(scan, curb_score=np.zeros(scan.shape, np.float32))
-    assert not none.curb.any() and np.isnan(none.left).all()
-    # With the limits left unscaled, a score of 1 everywhere gates nothing: the same fit as without.
+    plain = CurbDetector().process(scan)
+    # An uninformative score (the same everywhere: a scan unlike the training data) changes nothing.
+    for level in (0.0, 0.3):
+        same = CurbDetector().process(scan, curb_score=np.full(scan.shape, level, np.float32))
+        assert (same.curb == plain.curb).all() and np.allclose(same.left, plain.left, equal_nan=True)
+    # With the old gate asked for, a zero score removes every candidate.
     cfg = DetectorConfig()
-    cfg.features.limit_at_confident = 1.0
-    full = CurbDetector(cfg).process(scan, curb_score=np.ones(scan.shape, np.float32))
-    assert np.allclose(full.left, CurbDetector().process(scan).left)
+    cfg.features.score_gate = 0.5
+    none = CurbDetector(cfg).process(scan, curb_score=np.zeros(scan.shape, np.float32))
+    assert not none.curb.any() and np.isnan(none.left).all()
+    # A confident score relaxes the limits: no fewer curb points than without it.
+    sure = CurbDetector().process(scan, curb_score=np.ones(scan.shape, np.float32))
+    assert sure.curb.sum() >= plain.curb.sum()
+
+
+def test_no_labels_means_the_ground_model_split():
+    scan = make_scan()
+    bare = Scan(scan.xyz, scan.intensity, scan.valid)
+    r = CurbDetector().process(bare)
+    assert r.curb.any() and (np.isfinite(r.left).all() or np.isfinite(r.right).all())
+    assert "split" in r.timings
 
 
 def test_registration_failure_clears_queue(caplog):

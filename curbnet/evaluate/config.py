@@ -15,7 +15,11 @@ class EvaluateConfig:
     synthetic: bool = True         # also evaluate the synthetic set
     sim_scenarios: tuple = ("straight", "curve", "intersection", "parked-cars")
     sim_frames: int = 15           # frames per synthetic sequence
-    sim_seed: int = 61000          # scenario i uses seed sim_seed + i; the CNN trains on 0-9001
+    sim_seed: int = 61000          # scenario i uses seed sim_seed + i; the CNN trains on 0-10001, is
+                                   # validated (epoch, calibration) on 50000-53000
+    sim_variation: str = "default"  # curbnet.sim.scenarios.VARIATIONS; "unseen" lies outside the training ranges
+    sim_per_scenario: bool = False  # each synthetic scenario its own table block (else one "synthetic" block)
+    kitti: bool = False            # also score $CURBNET_DATA/semantickitti (every .bin with its .label)
     methods: tuple = tuple(METHODS)
     checkpoint: str = ""           # RangeNet checkpoint; "" = curbnet/weights/rangenet.pt
     detector_config: str = ""      # DetectorConfig YAML for seed / hybrid; "" = defaults (configs/default.yaml)
@@ -30,3 +34,5 @@ class EvaluateConfig:
         unknown = set(self.methods) - set(METHODS)
         config_mod.require(not unknown, "evaluate", f"unknown methods {sorted(unknown)}; known: {list(METHODS)}")
         config_mod.require(self.sim_frames > 0 and self.max_range > 0, "evaluate", "sim_frames > 0, max_range > 0 m")
+        from ..sim.scenarios import VARIATIONS
+        config_mod.require(self.sim_variation in VARIATIONS, "evaluate", f"sim_variation must be one of {list(VARIATIONS)}")

@@ -20,12 +20,43 @@ def datasets(cfg: EvaluateConfig) -> list[dict]:
             raise CurbnetInputError(root, "no sequence here (expected lidar/, or pandaset/002/lidar/ under it)")
     if cfg.synthetic or cfg.data == "synthetic":
         from .. import sim
-        seqs = [(f"{s} seed {cfg.sim_seed + i}", (lambda s=s, i=i: sim.simulate(s, cfg.sim_frames, cfg.sim_seed + i)))
+        var = cfg.sim_variation
+        seqs = [(f"{s} seed {cfg.sim_seed + i}", (lambda s=s, i=i: sim.simulate(s, cfg.sim_frames, cfg.sim_seed + i, variation=var)))
                 for i, s in enumerate(cfg.sim_scenarios)]
-        out.append({"name": "synthetic", "sequences": seqs, "frames": cfg.sim_frames * len(seqs), "lines": True,
-                    "describe": f"synthetic: {', '.join(cfg.sim_scenarios)} x {cfg.sim_frames} frames, "
-                                f"seeds {cfg.sim_seed}-{cfg.sim_seed + len(seqs) - 1} (the CNN never trained on them)"})
+        what = "" if var == "default" else f", variation {var!r}" + (
+            " (every parameter outside the training ranges)" if var == "unseen" else "")
+        if cfg.sim_per_scenario:
+            for (seq_name, frames), sc in zip(seqs, cfg.sim_scenarios):
+                name = f"synthetic {sc}" + ("" if var == "default" else f" ({var})")
+                out.append({"name": name, "sequences": [(seq_name, frames)], "frames": cfg.sim_frames, "lines": True,
+                            "describe": f"{name}: {cfg.sim_frames} frames, {seq_name}{what} (never trained or tuned on)"})
+        else:
+            out.append({"name": "synthetic", "sequences": seqs, "frames": cfg.sim_frames * len(seqs), "lines": True,
+                        "describe": f"synthetic: {', '.join(cfg.sim_scenarios)} x {cfg.sim_frames} frames, "
+                                    f"seeds {cfg.sim_seed}-{cfg.sim_seed + len(seqs) - 1}{what} (the CNN never trained on them)"})
+    if cfg.kitti:
+        kitti = _kitti_dataset(root / "semantickitti", cfg)
+        if kitti is not None:
+            out.append(kitti)
     return out
+
+
+def _kitti_dataset(folder: Path, cfg: EvaluateConfig) -> dict | None:
+    """Every labelled SemanticKITTI scan in `folder` (.bin with its .label), each a sequence of one frame."""
+    from ..io.kitti import read_kitti
+    from ..truth import CurbTruthRule, curb_truth
+    bins = sorted(b for b in folder.glob("*.bin") if b.with_suffix(".label").is_file()) if folder.is_dir() else []
+    if not bins:
+        return None
+
+    def frames_of(b: Path):
+        def frames():
+            scan = read_kitti(b, b.with_suffix(".label"))
+            yield scan, curb_truth(scan, rule=CurbTruthRule(max_range_m=cfg.max_range))
+        return frames
+    return {"name": "SemanticKITTI", "sequences": [(b.stem, frames_of(b)) for b in bins], "frames": len(bins),
+            "lines": False, "describe": f"SemanticKITTI: {len(bins)} frame(s) of {folder} (HDL-64E, another sensor; "
+                                        "never trained or tuned on)"}
 
 
 def _real_dataset(seq_dir: Path, cfg: EvaluateConfig) -> dict:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .. import config as config_mod
 from ..baselines import LearnedDetector, SeedDetector, SunDetector, WangDetector, ZhangDetector
-from ..detector import DetectorConfig
+from ..detector import CurbDetector, DetectorConfig
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 REPORTED = "reported on SemanticKITTI/3D-Curb (CurbNet paper)"
@@ -19,8 +19,11 @@ METHODS = {
     "wang2021": ("Wang 2021 style (GT labels)", 0.7209, 0.7013),
     "sun2019": ("Sun 2019 style (GT labels)", 0.6878, 0.6864),
     "learned": ("learned only: CNN curb head >= 0.5", None, None),
-    "hybrid": ("hybrid: CNN + geometric (curbnet)", None, None),
-    "hybrid_no_score": ("ablation: hybrid w/o CNN seeding", None, None),
+    "hybrid": ("no labels: hybrid (ground model + CNN + geometric, curbnet)", None, None),
+    "hybrid_no_score": ("ablation: hybrid w/o curb score", None, None),
+    "hybrid_no_ground": ("ablation: hybrid w/o ground model (split by CNN classes)", None, None),
+    "hybrid_no_classes": ("ablation: hybrid w/o CNN classes (ground model split)", None, None),
+    "ground_only": ("no labels, no CNN: geometric on the ground model", None, None),
     "hybrid_no_tracking": ("ablation: hybrid w/o tracking", None, None),
     "hybrid_no_queue": ("ablation: hybrid w/o candidate queue", None, None),
     "unet3d": ("3D U-Net (dense voxels, CPU scale)", 0.7695, 0.7492),
@@ -33,21 +36,46 @@ NOT_RUN = {METHODS[m][0]: METHODS[m][1:] for m in VOXEL3D}   # their rows when n
 
 PAPER_DRIFT_MAX = {"left": 1.62, "right": 0.87}   # m, the paper's max lateral drift
 
-CNN_METHODS = ("learned", "hybrid", "hybrid_no_score", "hybrid_no_queue")
+CNN_METHODS = ("learned", "hybrid", "hybrid_no_score", "hybrid_no_ground", "hybrid_no_classes", "hybrid_no_queue")
+HYBRID_ABLATIONS = {   # method -> HybridDetector switches
+    "hybrid": {}, "hybrid_no_queue": {}, "hybrid_no_score": {"use_score": False},
+    "hybrid_no_ground": {"use_ground": False}, "hybrid_no_classes": {"use_classes": False},
+}
+TRUE_LABEL, NO_LABEL = "seed", "hybrid"   # the generalization table's pair (table.generalization_table)
+
+
+class GroundOnlyDetector:
+    """`CurbDetector` on scans stripped of their labels: the ground model's split, no CNN."""
+
+    def __init__(self, config: DetectorConfig | None = None):
+        self.detector = CurbDetector(config)
+
+    def reset(self) -> None:
+        self.detector.reset()
+
+    def process(self, scan):
+        return self.detector.process(scan.with_labels(None))
 
 
 class SharedPredictor:
-    """Runs the CNN once per scan for all the methods that use it; `ms` is the last real run's time."""
+    """Runs the CNN once per scan for all the methods that use it; `ms` is the last real run's time.
+
+    Every hybrid row computes the same ground model (the same config), so the first call's
+    prediction serves them all."""
 
     def __init__(self, predictor):
         self.predictor, self.scan, self.out, self.ms = predictor, None, None, 0.0
 
-    def predict(self, scan):
+    def predict_all(self, scan, ground=None, confidence_at=None):
         if self.scan is not scan:
             t0 = time.perf_counter()
-            self.out = self.predictor.predict(scan)
+            self.out = self.predictor.predict_all(scan, ground, confidence_at)
             self.ms, self.scan = (time.perf_counter() - t0) * 1e3, scan
         return self.out
+
+    def predict(self, scan):
+        p = self.predict_all(scan)
+        return p.labels, p.curb
 
 
 def build_methods(cfg: EvaluateConfig) -> tuple[dict, dict[str, str], SharedPredictor | None]:
@@ -88,8 +116,10 @@ def build_methods(cfg: EvaluateConfig) -> tuple[dict, dict[str, str], SharedPred
             dets[m] = SunDetector()
         elif m == "learned":
             dets[m] = LearnedDetector(predictor=shared)
+        elif m == "ground_only":
+            dets[m] = GroundOnlyDetector(det_cfg)
         else:
             from ..hybrid import HybridDetector
             c = replace(det_cfg, queue_frames=1) if m == "hybrid_no_queue" else det_cfg
-            dets[m] = HybridDetector(c, predictor=shared, use_score=m != "hybrid_no_score")
+            dets[m] = HybridDetector(c, predictor=shared, **HYBRID_ABLATIONS[m])
     return dets, status, shared

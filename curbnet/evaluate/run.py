@@ -25,7 +25,7 @@ from .datasets import datasets
 from .figures import figure_frame
 from .methods import CNN_METHODS, VOXEL3D, build_methods
 from .report import write_report
-from .table import Tally, jsonable, score_frame, format_table, summarize
+from .table import Tally, generalization_table, jsonable, score_frame, format_table, summarize
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +67,9 @@ def run(cfg: EvaluateConfig) -> dict:
                                            "methods": {m: summarize(t, ds["lines"]) for m, t in tallies.items()}}
     results["seconds"] = time.perf_counter() - t_start
     table = format_table(results)
+    ratios = generalization_table(results)
+    if ratios:
+        table += "\n\n" + ratios
     results["table"] = table
     out_dir.mkdir(parents=True, exist_ok=True)
     config_mod.save(cfg, out_dir / "config.yaml")

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..metrics import (DRIFT_X, ScoreBoard, curve_jitter, curve_xy, drift_summary, lateral_drift, stage_ms,
                        tangent_angle_change)
-from .methods import METHODS, REPORTED, VOXEL3D
+from .methods import METHODS, NO_LABEL, REPORTED, TRUE_LABEL, VOXEL3D
 
 class Tally:
     """Per method: scores, timings, drift / smoothness / jitter samples, per side and curve kind."""
@@ -116,3 +116,26 @@ def jsonable(v):
     if isinstance(v, np.integer):
         return int(v)
     return v
+
+
+RATIO_MIN = 0.9   # the no-label detector's F1 and tolerance P / R against the true-label one's (issue 11)
+
+
+def generalization_table(results: dict) -> str:
+    """Per dataset: the no-label detector's F1, P@0.15 m and R@0.15 m beside the true-label one's,
+    and their ratios (each must reach RATIO_MIN); "" when the pair was not run."""
+    rows = []
+    keys = (("f1", "F1"), ("tol_p@0.15", "P@0.15m"), ("tol_r@0.15", "R@0.15m"))
+    for name, ds in results["datasets"].items():
+        ms = ds["methods"]
+        if TRUE_LABEL not in ms or NO_LABEL not in ms:
+            continue
+        t, n = ms[TRUE_LABEL]["scores"], ms[NO_LABEL]["scores"]
+        ratios = [n[k] / t[k] if t[k] and np.isfinite(t[k]) and np.isfinite(n[k]) else float("nan") for k, _ in keys]
+        ok = all(np.isfinite(r) and r >= RATIO_MIN for r in ratios)
+        rows.append([name] + [f"{fmt(t[k], 3)} / {fmt(n[k], 3)} ({fmt(r, 2)})" for (k, _), r in zip(keys, ratios)]
+                    + ["yes" if ok else "no"])
+    if not rows:
+        return ""
+    head = ["set"] + [f"{lab} true-label / no-label (ratio)" for _, lab in keys] + [f"all ratios >= {RATIO_MIN}"]
+    return "no-label detector against the true-label one, same frames\n" + markdown_table(head, rows)

@@ -1,8 +1,9 @@
 """Checkpoints: weights plus everything needed to use them, loadable without running code.
 
 A checkpoint is one `torch.save`d dict of plain types and tensors, so `torch.load(weights_only=True)`
-reads it safely: format tag, model config, class table, input normalization, code version, the
-training config and metrics it came from, and the state dict.
+reads it safely: format tag, model config, class table, input normalization (with its channel
+names), code version, the training config and metrics it came from, the curb score's calibration
+(Platt a, b; absent = uncalibrated) and the state dict.
 """
 from __future__ import annotations
 
@@ -51,12 +52,19 @@ def class_table() -> list[list]:
 
 
 def save_checkpoint(path: str | Path, model: torch.nn.Module, model_cfg: ModelConfig, stats: NormStats,
-                    train_config: dict | None = None, metrics: dict | None = None) -> Path:
-    """Write a curbnet checkpoint atomically; returns the path."""
+                    train_config: dict | None = None, metrics: dict | None = None,
+                    calibration: dict | None = None) -> Path:
+    """Write a curbnet checkpoint atomically; returns the path.
+
+    calibration : {"method": "platt", "a": float, "b": float, ...} of the curb probability
+        sigmoid(a * logit + b) (curbnet.model.calibrate); None: uncalibrated
+    """
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     blob = {"format": FORMAT, "code_version": code_version(), "model": to_dict(model_cfg),
             "classes": class_table(), "normalization": stats.to_dict(),
             "train_config": train_config or {}, "metrics": metrics or {}, "state_dict": state}
+    if calibration is not None:
+        blob["calibration"] = dict(calibration)
     path = Path(path)
     with atomic_path(path) as tmp:
         torch.save(blob, tmp)
@@ -86,7 +94,7 @@ def load_checkpoint(path: str | Path) -> tuple[RangeNet, NormStats, dict[str, An
     """Build the model from a checkpoint, in eval mode. Returns (model, normalization, checkpoint dict)."""
     blob = read_checkpoint(path)
     model_cfg = from_dict(ModelConfig, blob["model"], f"{path}: model")
-    stats = NormStats.from_dict(blob["normalization"], str(path))
+    stats = NormStats.from_dict(blob["normalization"], str(path), CHANNELS)
     model = model_cfg.build()
     expected = model.state_dict()
     state = blob["state_dict"]
@@ -101,3 +109,17 @@ def load_checkpoint(path: str | Path) -> tuple[RangeNet, NormStats, dict[str, An
                                           f"the model config needs {tuple(v.shape)}")
     model.load_state_dict(state)
     return model.eval(), stats, blob
+
+
+def curb_calibration(blob: dict, source: str = "checkpoint") -> tuple[float, float]:
+    """(a, b) of the checkpoint's curb calibration sigmoid(a * logit + b); (1, 0) when it has none."""
+    cal = blob.get("calibration")
+    if not cal:
+        return 1.0, 0.0
+    try:
+        a, b = float(cal["a"]), float(cal["b"])
+    except (KeyError, TypeError, ValueError):
+        raise CurbnetInputError(source, f"unreadable curb calibration {cal!r}") from None
+    if not (a > 0 and abs(b) < 1e3):
+        raise CurbnetInputError(source, f"curb calibration a = {a}, b = {b}: a must be > 0")
+    return a, b

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,15 +29,25 @@ import torch.nn.functional as F
 from .. import classes, pandar64
 from ..errors import CurbnetInputError
 from ..scan import Scan
-from .checkpoint import load_checkpoint
+from ..stages.ground import GroundModel
+from .checkpoint import curb_calibration, load_checkpoint
 from .infer import InferenceNet, bf16_is_fast
-from .inputs import CHANNELS, NormStats, decode_rows, first_row_below, scan_to_tensor
+from .inputs import CHANNELS, NormStats, class_confidence, decode_rows, first_row_below, scan_to_tensor
 from .net import fuse_bn
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "weights" / "rangenet.pt"
 SKIP_ABOVE_DEG = 0.1      # deg, sensor frame: leading rows looking higher are not run (see the module docstring)
 SKIPPED_LABEL = classes.UNLABELLED
 PRECISIONS = ("auto", "fp32", "bf16")
+
+
+@dataclass
+class Prediction:
+    """What the network says about one scan."""
+
+    labels: np.ndarray       # (H, W) uint8 curbnet ids 1..13, 0 where there is no return
+    curb: np.ndarray         # (H, W) float32 calibrated curb probability, 0 where there is no return
+    confidence: np.ndarray   # (H, W) float32 probability of the label (at the cells asked for; 0 elsewhere)
 
 
 class LabelPredictor:
@@ -59,13 +70,14 @@ class LabelPredictor:
 
     def __init__(self, model: torch.nn.Module, stats: NormStats, info: dict | None = None,
                  skip_above_deg: float | None = SKIP_ABOVE_DEG, precision: str = "auto",
-                 threads: int | None = None):
+                 threads: int | None = None, calibration: tuple[float, float] = (1.0, 0.0)):
         if precision not in PRECISIONS:
             raise CurbnetInputError("predictor", f"precision must be one of {PRECISIONS}, got {precision!r}")
         if threads is not None and threads < 1:
             raise CurbnetInputError("predictor", f"threads must be >= 1 or None, got {threads}")
         self.model = fuse_bn(model.eval()).to(memory_format=torch.channels_last)  # the reference forward
         self.stats = stats
+        self.calibration = (float(calibration[0]), float(calibration[1]))   # curb: sigmoid(a * logit + b)
         self.info = info or {}
         self.skip_above_deg = skip_above_deg
         self.threads = threads
@@ -78,8 +90,10 @@ class LabelPredictor:
     def from_checkpoint(cls, path: str | Path | None = None, **kwargs) -> "LabelPredictor":
         """Load a checkpoint; None means the one shipped in curbnet/weights/rangenet.pt.
         Keyword arguments go to the constructor (skip_above_deg, precision, threads)."""
-        model, stats, blob = load_checkpoint(DEFAULT_CHECKPOINT if path is None else path)
-        info = {k: blob[k] for k in ("code_version", "model", "metrics", "train_config")}
+        path = DEFAULT_CHECKPOINT if path is None else path
+        model, stats, blob = load_checkpoint(path)
+        info = {k: blob.get(k) for k in ("code_version", "model", "metrics", "train_config", "calibration")}
+        kwargs.setdefault("calibration", curb_calibration(blob, str(path)))
         return cls(model, stats, info, **kwargs)
 
     @contextmanager
@@ -115,22 +129,44 @@ class LabelPredictor:
         """(C, H, W) normalized input -> (K+1, H, W) float32 logits (a view of cell-major memory)."""
         return self._forward(x).permute(2, 0, 1)
 
-    def predict(self, scan: Scan) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, scan: Scan, ground: GroundModel | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Classes and curb likelihood of every cell.
 
+        ground : the scan's ground model (an input channel); computed with the default
+            GroundConfig when None
+
         Returns labels (H, W) uint8 curbnet ids 1..13, 0 where there is no return, and
-        curb_score (H, W) float32 probability in [0, 1], 0 where there is no return. Rows above
-        `first_row(scan)` are Unlabelled with score 0 wherever they have a return.
+        curb_score (H, W) float32 calibrated probability in [0, 1], 0 where there is no return.
+        Rows above `first_row(scan)` are Unlabelled with score 0 wherever they have a return.
         """
+        p = self.predict_all(scan, ground)
+        return p.labels, p.curb
+
+    def predict_all(self, scan: Scan, ground: GroundModel | None = None,
+                    confidence_at: np.ndarray | None = None) -> Prediction:
+        """`predict`, plus the probability of the predicted class at the `confidence_at` cells
+        ((H, W) bool; None: none), which the hybrid's split refinement asks for."""
         r0 = self.first_row(scan)
         h, w = scan.shape
+        want = np.zeros(scan.shape, bool) if confidence_at is None else confidence_at
         if r0 >= h:  # nothing at or below the horizon: no network run
-            return decode_rows(torch.zeros(0, w, 1), scan.valid, r0, SKIPPED_LABEL)
+            labels, curb = decode_rows(torch.zeros(0, w, 1), scan.valid, r0, SKIPPED_LABEL)
+            return Prediction(labels, curb, np.zeros(scan.shape, np.float32))
         n = (h - r0) * w * len(CHANNELS)
         if self._buf.numel() < n:
             self._buf = torch.empty(n)
-        x = scan_to_tensor(scan, self.stats, r0, self._buf[:n].view(h - r0, w, len(CHANNELS)))
-        return decode_rows(self._forward(x), scan.valid, r0, SKIPPED_LABEL)
+        x = scan_to_tensor(scan, self.stats, r0, self._buf[:n].view(h - r0, w, len(CHANNELS)), ground)
+        hwk = self._forward(x)
+        labels, curb = decode_rows(hwk, scan.valid, r0, SKIPPED_LABEL, self.calibration)
+        return Prediction(labels, curb, class_confidence(hwk, want & scan.valid, r0))
+
+    def logits_of(self, scan: Scan, ground: GroundModel | None = None) -> tuple[torch.Tensor, int]:
+        """(H - r0, W, K+1) float32 logits of a scan's rows r0.. and r0 (calibration and skipped rows left to the caller)."""
+        r0 = self.first_row(scan)
+        h, w = scan.shape
+        if r0 >= h:
+            return torch.zeros(0, w, classes.NUM_CLASSES + 1), r0
+        return self._forward(scan_to_tensor(scan, self.stats, r0, None, ground)).clone(), r0
 
 
 def bench(n: int = 50, threads: int = 2, path: str | Path | None = None, precision: str = "auto",

@@ -42,8 +42,9 @@ def ego_pose(scene: Scene, i: int) -> np.ndarray:
     xy = scene.road.to_world(np.array(s), np.array(d))
     _, th = scene.road.frame(np.array(s))
     hw, crown = scene.sides[0, 0], scene.sides[0, 1]
-    roll = np.arctan(-2.0 * crown * d / hw**2)  # the crown tilts the car: the centre side is higher
-    pitch = np.deg2rad(0.3) * np.sin(0.7 * i + zlib.crc32(scene.name.encode()) % 7)
+    # the crown and cross-slope tilt the car (the centre side is higher); the mount adds its own tilt
+    roll = np.arctan(-2.0 * crown * d / hw**2 + scene.cross_slope) + scene.mount_tilt[1]
+    pitch = np.deg2rad(0.3) * np.sin(0.7 * i + zlib.crc32(scene.name.encode()) % 7) + scene.mount_tilt[0]
     pose = np.eye(4)
     pose[:3, :3] = _rotation(float(th) + float(np.arctan(ds)), float(pitch), float(roll))
     pose[:3, 3] = [xy[0], xy[1], float(scene.ground(np.array([s]), np.array([d]))[0]) + scene.mount_m]
@@ -70,15 +71,18 @@ def render(scene: Scene, i: int, rng: np.random.Generator) -> tuple[Scan, SimTru
     s_g, d_g = scene.road.lookup(pg[:, 0], pg[:, 1])
     _, lab_g, q_g = scene.ground(s_g, d_g, with_labels=True)
     labels[ground] = lab_g
-    inten[ground] = GROUND_INTENSITY[lab_g]
+    inten[ground] = (GROUND_INTENSITY if scene.ground_intensity is None else scene.ground_intensity)[lab_g]
     labels[~hit] = 0
 
-    noise = np.clip(rng.normal(0.0, RANGE_NOISE_M, t_true.shape), -NOISE_CLIP_M, NOISE_CLIP_M)
+    clip = max(NOISE_CLIP_M, 2.5 * scene.range_noise)
+    noise = np.clip(rng.normal(0.0, scene.range_noise, t_true.shape), -clip, clip)
     porous = labels == C.VEGETATION  # foliage returns come from inside the crown, not its hull
     noise = noise + porous * rng.uniform(0.0, 0.4, t_true.shape)
     t_meas = np.where(hit, t_true + noise, 0.0)  # (H, W) metres, measured range
     p_drop = 0.01 + 0.15 * np.square(t_meas / MAX_RANGE_M) + 0.1 * porous
     valid = hit & (rng.random(t_true.shape) >= p_drop) & (t_meas > MIN_RANGE_M) & (t_meas <= MAX_RANGE_M)
+    if scene.row_drop_p > 0:  # whole beams missing (a dirty window, a dead laser)
+        valid &= (rng.random(t_true.shape[0]) >= scene.row_drop_p)[:, None]
     inten = np.clip(inten * rng.lognormal(0.0, 0.25, inten.shape), 0.0, 255.0).astype(np.float32)
     labels[~valid] = 0
     xyz = np.where(valid[..., None], t_meas[..., None] * DIRS, 0.0).astype(np.float32)  # (H, W, 3) sensor frame
@@ -102,19 +106,22 @@ def _frame_rng(scenario: str, seed: int, i: int) -> np.random.Generator:
     return np.random.default_rng([zlib.crc32(scenario.encode()), int(seed), 1 + i])
 
 
-def simulate(scenario: str, frames: int, seed: int, progress: bool = False) -> Iterator[tuple[Scan, SimTruth]]:
-    """Yield `frames` (Scan, SimTruth) pairs of a scenario; the same seed gives identical scans."""
-    scene = build_scene(scenario, seed, frames)
+def simulate(scenario: str, frames: int, seed: int, progress: bool = False,
+             variation: str = "default") -> Iterator[tuple[Scan, SimTruth]]:
+    """Yield `frames` (Scan, SimTruth) pairs of a scenario; the same seed (and variation, see
+    curbnet.sim.scenarios.VARIATIONS) gives identical scans."""
+    scene = build_scene(scenario, seed, frames, variation)
     for i in tqdm(range(frames), desc=f"simulate {scenario}", unit="scan", disable=not progress):
         yield render(scene, i, _frame_rng(scenario, seed, i))
 
 
-def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, progress: bool = False) -> Path:
+def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, progress: bool = False,
+                   variation: str = "default") -> Path:
     """Write OUT/lidar/*.pcd, OUT/labels/*.png, OUT/poses.json and OUT/truth/*.npz, atomically as a whole."""
     out_dir = Path(out_dir)
     with atomic_dir(out_dir) as tmp:
         meta = []
-        for scan, truth in simulate(scenario, frames, seed, progress):
+        for scan, truth in simulate(scenario, frames, seed, progress, variation):
             write_organized_frame(tmp, scan)
             write_truth(tmp / "truth" / f"{scan.name}.npz", truth)
             meta.append((scan.name, scan.timestamp, scan.pose))

@@ -6,6 +6,7 @@ road so 200 m of street lie behind it as well as ahead.
 from __future__ import annotations
 
 import zlib
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,13 +28,78 @@ SCENARIOS: dict[str, str] = {
     "parked-cars": "Parking lanes on both sides densely filled with cars and trucks that hide "
                    "most of the curb, plus moving traffic.",
     "driveways": "Frequent curb cuts at driveways (curb lowered to a 2 cm lip, a ramp labelled Road).",
+    "parked-driveways": "Parking lanes densely filled with cars, between frequent driveway cuts: the curb "
+                        "shows in short stretches between cars and dips at every driveway.",
     "random": "Everything drawn from distributions: road shape, widths, curb heights and faces, "
               "gaps, objects, traffic, lane changes; for training.",
 }
 
 
+@dataclass(frozen=True)
+class Variation:
+    """Ranges of the scene and sensor parameters a variation draws from (each (lo, hi), uniform).
+
+    "default" is the plain street every scenario had before (its draws come from the scenario's
+    own generator, so those scenes are unchanged); the others redraw what they set from a second
+    generator of the same seed. "train" is the domain randomization the CNN trains on; "unseen"
+    lies outside the training ranges on every parameter (the generalization set: higher curbs,
+    steeper crowns and cross-slopes, a higher and more tilted mount, noisier ranges).
+    """
+
+    curb_h: tuple = (0.08, 0.25)        # m, curb height
+    sloped_p: float = 0.3               # probability that a curb face is sloped...
+    face_deg: tuple = (25.0, 50.0)      # deg, ...at this angle (else vertical, 1-3 cm run)
+    crown: tuple = (0.03, 0.10)         # m, road centre above its edges
+    cross_slope: tuple = (0.0, 0.0)     # 1, |grade| of the road across, toward a random side
+    mount_m: tuple = (1.8, 2.0)         # m, sensor above the road
+    tilt_deg: tuple = (0.0, 0.0)        # deg, |pitch| and |roll| of the mount, random signs
+    range_noise: tuple = (0.02, 0.02)   # m, range noise std
+    row_drop_p: tuple = (0.0, 0.0)      # probability a beam misses a frame
+    intensity_gain: tuple = (1.0, 1.0)  # reflectivity scale of the whole scene (another sensor's unit)...
+    material_gain: tuple = (1.0, 1.0)   # ...and of each material on top of it
+    parking_p: float = -1.0             # probability of parking lanes (-1: the scenario's own choice)
+    default: bool = False               # the plain street: nothing redrawn
+
+
+VARIATIONS: dict[str, Variation] = {
+    "default": Variation(default=True),
+    "train": Variation(curb_h=(0.04, 0.25), sloped_p=0.4, face_deg=(20.0, 60.0), crown=(0.0, 0.12),
+                       cross_slope=(0.0, 0.04), mount_m=(1.5, 2.2), tilt_deg=(0.0, 2.0), range_noise=(0.01, 0.035),
+                       row_drop_p=(0.0, 0.05), intensity_gain=(0.3, 3.0), material_gain=(0.6, 1.6), parking_p=0.5),
+    "unseen": Variation(curb_h=(0.26, 0.32), sloped_p=0.3, face_deg=(60.0, 70.0), crown=(0.13, 0.16),
+                        cross_slope=(0.045, 0.06), mount_m=(2.25, 2.4), tilt_deg=(2.0, 2.5), range_noise=(0.035, 0.045),
+                        row_drop_p=(0.05, 0.08), intensity_gain=(3.5, 5.0), material_gain=(0.5, 1.8)),
+}
+
+
 def _rng(scenario: str, seed: int) -> np.random.Generator:
     return np.random.default_rng([zlib.crc32(scenario.encode()), int(seed)])
+
+
+def _vary(scene: Scene, var: Variation, rng: np.random.Generator) -> None:
+    """Redraw the scene parameters a variation sets (in place, before objects are placed)."""
+    from .generate import GROUND_INTENSITY
+    u = lambda r: float(rng.uniform(*r))   # noqa: E731
+    for k in range(2):
+        hc = u(var.curb_h)
+        run = hc / np.tan(np.deg2rad(u(var.face_deg))) if rng.random() < var.sloped_p else float(rng.uniform(0.01, 0.03))
+        scene.sides[k, 1:4] = [u(var.crown), hc, run]
+    scene.cross_slope = u(var.cross_slope) * float(rng.choice([-1.0, 1.0]))
+    scene.mount_m = u(var.mount_m)
+    scene.mount_tilt = tuple(float(np.deg2rad(u(var.tilt_deg)) * rng.choice([-1.0, 1.0])) for _ in range(2))
+    scene.range_noise = u(var.range_noise)
+    scene.row_drop_p = u(var.row_drop_p)
+    gain = u(var.intensity_gain)
+    scene.ground_intensity = (GROUND_INTENSITY * gain * rng.uniform(*var.material_gain, GROUND_INTENSITY.shape)).astype(np.float32)
+    scene.object_gain = gain
+
+
+def _vary_objects(objs: Objects, gain: float, var: Variation, rng: np.random.Generator) -> None:
+    """Object reflectivities in the variation's unit: a scene gain and a per-class factor."""
+    per_class = rng.uniform(*var.material_gain, 14)                     # (14,) by class id
+    for kind in (objs.boxes, objs.cylinders, objs.spheres):
+        if len(kind.get("label", [])):
+            kind["intensity"] = np.clip(kind["intensity"] * gain * per_class[kind["label"]], 0.0, None)
 
 
 def _pieces(kind: str, rng: np.random.Generator, travel: float) -> list[tuple[float, float]]:
@@ -63,11 +129,16 @@ def _pieces(kind: str, rng: np.random.Generator, travel: float) -> list[tuple[fl
     return pieces
 
 
-def build_scene(scenario: str, seed: int, frames: int) -> Scene:
-    """The Scene for a named scenario (see SCENARIOS) and seed, long enough for `frames` frames."""
+def build_scene(scenario: str, seed: int, frames: int, variation: str = "default") -> Scene:
+    """The Scene for a named scenario (see SCENARIOS), seed and variation (VARIATIONS), long
+    enough for `frames` frames."""
+    from ..errors import CurbnetInputError
     if scenario not in SCENARIOS:
-        from ..errors import CurbnetInputError
         raise CurbnetInputError("--scenario", f"unknown scenario {scenario!r}; choose from {', '.join(SCENARIOS)}")
+    if variation not in VARIATIONS:
+        raise CurbnetInputError("--variation", f"unknown variation {variation!r}; choose from {', '.join(VARIATIONS)}")
+    var = VARIATIONS[variation]
+    vrng = np.random.default_rng([zlib.crc32(scenario.encode()), int(seed), zlib.crc32(variation.encode())])
     rng = _rng(scenario, seed)
     rnd = scenario == "random"
     speed = rng.uniform(5.0, 13.0)            # m/s
@@ -78,8 +149,11 @@ def build_scene(scenario: str, seed: int, frames: int) -> Scene:
     road = build_centreline(_pieces(shape, rng, travel), heading0=rng.uniform(-np.pi, np.pi))
 
     lane = rng.uniform(3.0, 3.7)
+    dense = scenario in ("parked-cars", "parked-driveways")
     lanes = 2 if scenario in ("straight", "parked-cars") or (rnd and rng.random() < 0.5) else 1  # per direction
-    parking = scenario == "parked-cars" or (rnd and rng.random() < 0.5) or rng.random() < 0.3
+    parking = dense or (rnd and rng.random() < 0.5) or rng.random() < 0.3
+    if not var.default and var.parking_p >= 0 and not dense:
+        parking = bool(vrng.random() < var.parking_p)
     sides = np.zeros((2, 6))
     for k in range(2):
         curb_h = rng.uniform(0.08, 0.25)
@@ -101,15 +175,21 @@ def build_scene(scenario: str, seed: int, frames: int) -> Scene:
             gaps.append(Gap(side, c1, rng.uniform(4.5, 7.5), JUNCTION, margin=8.0))
         c2 = c1 + rng.uniform(60, 90)
         gaps.append(Gap(int(rng.integers(2)), c2, rng.uniform(4.5, 7.0), JUNCTION, margin=8.0))
-    n_cut = {"driveways": 12, "random": int(rng.integers(0, 8))}.get(scenario, int(rng.integers(0, 3)))
+    n_cut = {"driveways": 12, "parked-driveways": 8, "random": int(rng.integers(0, 8))}.get(scenario, int(rng.integers(0, 3)))
     for _ in range(n_cut):
         c = START_S + rng.uniform(-10, travel + 50)
         if all(abs(c - g.centre) > g.half + g.margin + 4 for g in gaps):
             gaps.append(Gap(int(rng.integers(2)), c, rng.uniform(1.5, 3.0), CUT))
 
     scene = Scene(road, sides, gaps, markings, Objects(), [], np.zeros(0), np.zeros(0), rng.uniform(1.8, 2.0), scenario)
-    scene.static = _objects(scene, rng, s_end, parking, dense=scenario == "parked-cars")
+    if not var.default:
+        _vary(scene, var, vrng)
+    scene.static = _objects(scene, rng, s_end, parking, dense=dense)
     scene.movers = _traffic(scene, rng, lane, speed, frames)
+    if not var.default:
+        _vary_objects(scene.static, scene.object_gain, var, vrng)
+        for m in scene.movers:
+            m.intensity *= scene.object_gain
     scene.ego_s, scene.ego_d = _ego_track(rng, lane, speed, frames, lane_change=lanes == 2)
     lo = road.xy[np.searchsorted(road.s, scene.ego_s)].min(axis=0) - MAX_LOOK
     hi = road.xy[np.searchsorted(road.s, scene.ego_s)].max(axis=0) + MAX_LOOK

@@ -69,6 +69,13 @@ class Scene:
     ego_d: np.ndarray            # (F,) metres, ego lateral offset per frame
     mount_m: float               # sensor height above the road
     name: str = ""
+    # domain randomization (curbnet.sim.scenarios.VARIATIONS); the defaults are the plain streets
+    cross_slope: float = 0.0     # 1, the road surface rises this much per metre to the left (+d)
+    mount_tilt: tuple = (0.0, 0.0)  # rad, (pitch, roll) of the sensor on the vehicle
+    range_noise: float = 0.02    # m, std of the range noise
+    row_drop_p: float = 0.0      # probability that a beam (row) returns nothing in a frame
+    ground_intensity: np.ndarray | None = None  # (14,) reflectivity per ground class id; None: generate.GROUND_INTENSITY
+    object_gain: float = 1.0     # reflectivity scale of the objects (drawn with ground_intensity)
 
     def __post_init__(self) -> None:
         self.index_gaps()
@@ -85,9 +92,14 @@ class Scene:
     @property
     def z_bounds(self) -> tuple[float, float]:
         """(lowest, highest) ground height anywhere, metres: the band the ground march searches."""
-        lo = -self.sides[:, 1].max() - 0.01
-        hi = (-self.sides[:, 1] + self.sides[:, 2] + SIDEWALK_SLOPE * self.sides[:, 4]).max() + 0.01
+        tilt = abs(self.cross_slope) * self.sides[:, 0]           # (2,) m, cross-slope rise over a half width
+        lo = (-self.sides[:, 1] - tilt).min() - 0.01
+        hi = (-self.sides[:, 1] + tilt + self.sides[:, 2] + SIDEWALK_SLOPE * self.sides[:, 4]).max() + 0.01
         return float(lo), float(hi)
+
+    def edge_height(self, left: np.ndarray, hw: np.ndarray, crown: np.ndarray) -> np.ndarray:
+        """Height (metres) of the road at its edge, the curb's bottom: crown and cross-slope."""
+        return -crown + self.cross_slope * np.where(left, hw, -hw)
 
     def gap_kind(self, s: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gap kind (int8, 0 none), its centre and half-opening (metres) at each (s, d)."""
@@ -110,8 +122,8 @@ class Scene:
         junction = kind == JUNCTION
         cut = (kind == CUT) & (np.abs(s - centre) < half)
         q = np.where(junction, np.minimum(q, np.abs(s - centre) - half), q)
-        e = -crown  # road edge height
-        h_road = -crown * np.square(np.minimum(ad, hw) / hw)
+        e = self.edge_height(left, hw, crown)  # road edge height
+        h_road = -crown * np.square(np.minimum(ad, hw) / hw) + self.cross_slope * np.clip(d, -hw, hw)
         h = e + hc * np.clip(q / run, 0.0, 1.0) + SIDEWALK_SLOPE * np.clip(q - run, 0.0, sw)
         h = np.where(q >= run + sw, h - drop, h)
         ramp = cut & (q >= 0) & (q < RAMP_M)
@@ -139,7 +151,7 @@ class Scene:
         """
         left = d >= 0
         hw, crown, hc, run = (np.where(left, self.sides[1, k], self.sides[0, k]) for k in range(4))
-        e, ad = -crown, np.abs(d)
+        e, ad = self.edge_height(left, hw, crown), np.abs(d)
         kind, centre, half = self.gap_kind(s, d)
         kappa = np.interp(s, self.road.s, np.gradient(self.road.heading, self.road.s))  # 1/m
         scale = np.abs(1.0 - kappa * d)  # metres of curb line per metre of s at offset d

@@ -53,7 +53,8 @@ def curb_lines(scene: Scene, s_ego: float, world_to_sensor: np.ndarray) -> tuple
         seg_all = np.concatenate([[0], np.cumsum(between)])
         hw, crown = scene.sides[side, 0], scene.sides[side, 1]
         xy = scene.road.to_world(s[keep], np.full(keep.sum(), sgn * hw))
-        world = np.column_stack([xy, np.full(len(xy), -crown), np.ones(len(xy))])  # (K, 4) homogeneous
+        edge = float(scene.edge_height(np.array(side == 1), np.array(hw), np.array(crown)))
+        world = np.column_stack([xy, np.full(len(xy), edge), np.ones(len(xy))])  # (K, 4) homogeneous
         sensor = (world @ world_to_sensor.T)[:, :2]
         seg = seg_all[keep]
         seg = np.unique(seg, return_inverse=True)[1].astype(np.int64) if seg.size else seg.astype(np.int64)

@@ -1,7 +1,13 @@
-"""Stages 1-2: the region of interest around the ego and the on-road / off-road split from labels.
+"""Stages 1-2: the region of interest around the ego and the on-road / off-road split.
 
 The ROI is a box in the sensor frame, as wide as the 30 m range on which curb truth is scored, so
 curbs at corners and cross streets are searched too (the quadratics later keep to the ego road).
+
+The split comes from labels (`split_from_labels`: the paper's on-road classes) or, without labels,
+from the ground model (`split_from_ground`, curbnet.stages.ground) refined by a network's classes
+where the network is sure: it may take back *weak* ground (a step the geometry cannot tell from
+an obstacle's foot) that it sees as a vehicle, a wall or anything else off-road, and it tells the
+road from the sidewalk for the road angles; ground the geometry supports on its own stays.
 """
 from __future__ import annotations
 
@@ -9,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..classes import DRIVABLE_IDS, ON_ROAD_IDS
+from ..classes import DRIVABLE_IDS, GROUND, ON_ROAD_IDS, SIDEWALK
 from ..config import require
 
 
@@ -106,3 +112,56 @@ def cell_points(xyz: np.ndarray, mask: np.ndarray) -> np.ndarray:
     xyz : (H, W, 3) metres; mask : (H, W) bool
     """
     return np.compress(mask.reshape(-1), xyz.reshape(-1, xyz.shape[-1]), axis=0)
+
+
+@dataclass
+class SplitConfig:
+    """How a network's classes refine the ground model's split (`split_from_ground`)."""
+
+    veto_confidence: float = 0.8      # 1, class probability above which an off-road class takes back weak ground
+    sidewalk_confidence: float = 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable
+
+    def check(self) -> None:
+        require(0 < self.veto_confidence <= 1 and 0 < self.sidewalk_confidence <= 1, "split",
+                "veto_confidence and sidewalk_confidence lie in (0, 1]")
+
+
+@dataclass
+class RoadSplit:
+    """The on/off-road split the later stages use."""
+
+    on_road: np.ndarray    # (H, W) bool, on-road cells (road, sidewalk, ground) inside the ROI
+    off_road: np.ndarray   # (H, W) bool, other valid cells inside the ROI
+    drivable: np.ndarray   # (H, W) bool, road surface (subset of on_road), for the road angles' road extent
+
+
+def split_from_labels(labels: np.ndarray, roi: np.ndarray) -> RoadSplit:
+    """The split by class: on-road classes, other labelled cells, Road / Road Marking (labels (H, W) uint8)."""
+    on_road, off_road = split_on_off(labels, roi)
+    return RoadSplit(on_road, off_road, drivable_cells(labels, roi))
+
+
+def split_from_ground(ground, valid: np.ndarray, roi: np.ndarray, labels: np.ndarray | None = None,
+                      confidence: np.ndarray | None = None, cfg: SplitConfig = SplitConfig()) -> RoadSplit:
+    """The label-free split: the ground model's ground, refined by a network's classes where it is sure.
+
+    Parameters
+    ----------
+    ground : curbnet.stages.ground.GroundModel of the scan
+    valid, roi : (H, W) bool
+    labels : optional (H, W) uint8 curbnet ids predicted by a network
+    confidence : (H, W) float in [0, 1], the probability of each predicted label (with labels)
+    cfg : the refinement thresholds
+
+    Returns
+    -------
+    RoadSplit; without labels, every ground cell in the ROI is on-road and drivable
+    """
+    on_road = ground.ground & roi
+    drivable = on_road
+    if labels is not None:
+        sure = confidence >= cfg.veto_confidence                         # (H, W) bool
+        on_road = on_road & ~(ground.weak & sure & ~class_mask(labels, ON_ROAD_IDS))
+        side = (confidence >= cfg.sidewalk_confidence) & class_mask(labels, (GROUND, SIDEWALK))
+        drivable = on_road & ~side
+    return RoadSplit(on_road, roi & valid & ~on_road, drivable)

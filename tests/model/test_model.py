@@ -14,7 +14,7 @@ from curbnet.config import parse_frames
 from curbnet.model.train import AugmentConfig
 from curbnet.model.train.data import Sample, augment, sample_from_scan
 from curbnet.model.evaluate_cnn import CnnMetrics, average_precision
-from curbnet.model.inputs import compute_stats, decode, denormalize, normalize, raw_channels
+from curbnet.model.inputs import CHANNELS, compute_stats, decode, denormalize, input_channels, normalize, raw_channels
 from curbnet.model.net import count_params, fuse_bn
 from curbnet.scan import Scan
 
@@ -39,7 +39,7 @@ def tiny_scan(seed: int, h: int = 16, w: int = 64) -> tuple[Scan, np.ndarray]:
 
 
 def tiny_samples(n: int) -> list[Sample]:
-    return [sample_from_scan(*tiny_scan(i)) for i in range(n)]
+    return [sample_from_scan(*tiny_scan(i), kind="rangenet") for i in range(n)]
 
 
 def test_shapes_and_size():
@@ -145,7 +145,7 @@ def test_parse_frames():
 
 
 def _saved(tmp_path, cfg=ModelConfig(widths=(8, 12), blocks=(0, 1))):
-    stats = compute_stats([s.raw for s in tiny_samples(2)])
+    stats = compute_stats([s.raw for s in tiny_samples(2)], CHANNELS)
     path = save_checkpoint(tmp_path / "m.pt", cfg.build(), cfg, stats, {"x": 1}, {"miou": 0.5})
     return path, stats
 
@@ -241,7 +241,7 @@ def test_overfit_one_scan():
     torch.manual_seed(0)
     s = tiny_samples(1)[0]
     stats = compute_stats([s.raw])
-    x, y, c = (t[None] for t in to_batch(s, stats))
+    x, y, c = (t[None] for t in to_batch(s, stats))  # noqa: F841
     loss_cfg = {"curb_loss": "bce", "curb_pos_weight": 3.0, "curb_weight": 1.0, "focal_gamma": 2.0, "focal_alpha": 0.75}
     m = RangeNetModule({"widths": [8, 12], "blocks": [0, 1]}, [1.0] * NUM_CLASSES, loss_cfg,
                        {"lr": 1e-2, "weight_decay": 0.0, "warmup_epochs": 0}, 1)
@@ -280,7 +280,7 @@ def test_resume_continues_from_last(tmp_path):
 
 def test_curb_centred_crop_and_z_shift():
     scan, curb = tiny_scan(4)
-    s = sample_from_scan(scan, curb)
+    s = sample_from_scan(scan, curb)                  # the points layout (3-D baselines): z shifts
     cfg = AugmentConfig(mirror_p=0, yaw_deg=0, row_drop_p=0, intensity_scale=0, intensity_noise=0,
                         crop_width=16, curb_crop_p=1.0, z_shift_m=0.3)
     for seed in range(10):
@@ -293,10 +293,30 @@ def test_curb_centred_crop_and_z_shift():
 def test_scan_to_tensor_matches_normalize():
     from curbnet.model.inputs import scan_to_tensor
     scan, _ = tiny_scan(6)
-    stats = compute_stats([raw_channels(scan)])
+    stats = compute_stats([input_channels(scan)], CHANNELS)
     t = scan_to_tensor(scan, stats)
     assert t.shape == (6, 16, 64)
-    np.testing.assert_allclose(t.numpy(), normalize(raw_channels(scan), stats), atol=1e-5)
+    np.testing.assert_allclose(t.numpy(), normalize(input_channels(scan), stats), atol=1e-5)
+    with pytest.raises(CurbnetInputError, match="channels"):
+        scan_to_tensor(scan, compute_stats([raw_channels(scan)]))          # the points layout's statistics
+
+
+def test_input_channels_mean_the_same_on_any_mounting_and_unit():
+    """Raising the sensor, or scaling intensities to another unit, leaves height, ground and intensity alone."""
+    scan, _ = tiny_scan(11)
+    raised = Scan(scan.xyz - np.where(scan.valid[..., None], np.float32([0, 0, 0.4]), 0).astype(np.float32),
+                  scan.intensity / 255.0, scan.valid)
+    a, b = input_channels(scan), input_channels(raised)
+    c = CHANNELS.index
+    v = scan.valid
+    for name in ("height", "ground", "intensity", "valid"):
+        np.testing.assert_allclose(a[c(name)][v], b[c(name)][v], atol=2e-3, err_msg=name)
+    near = np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) < 30           # (tiny_scan's far rows float above it)
+    road = v & (scan.labels == 4) & near
+    assert np.abs(a[c("height")][road]).max() < 0.1                    # the road is at height 0 (1 % range noise)
+    edge = v & (scan.labels == 6) & (scan.xyz[..., 1] < 4.6) & near
+    assert np.percentile(a[c("height")][edge], 90) > 0.1               # the curb's edge stands above it
+    assert np.all(a[:, ~v] == 0)
 
 
 def _random_bn_net(widths=(8, 12, 16), blocks=(0, 1, 1)) -> RangeNet:
@@ -356,8 +376,8 @@ def test_first_row_below_skips_rows_above_the_horizon():
 def test_scan_to_tensor_rows_and_garbage_in_invalid_cells():
     from curbnet.model.inputs import scan_to_tensor
     scan, _ = tiny_scan(7)
-    stats = compute_stats([raw_channels(scan)])
-    ref = normalize(raw_channels(scan), stats)                           # (C, H, W)
+    stats = compute_stats([input_channels(scan)], CHANNELS)
+    ref = normalize(input_channels(scan), stats)                         # (C, H, W)
     dirty = scan.xyz.copy()
     dirty[~scan.valid] = np.nan                                          # allowed in cells without a return
     inten = np.where(scan.valid, scan.intensity, 1e6).astype(np.float32)
@@ -378,7 +398,7 @@ def test_predict_skipped_rows_and_crop(tmp_path):
     labels, curb = pred.predict(scan)
     top = scan.valid[:r0]
     assert np.all(labels[:r0][top] == 1) and np.all(labels[:r0][~top] == 0) and np.all(curb[:r0] == 0)
-    x = torch.from_numpy(normalize(raw_channels(scan), stats)[:, r0:])[None]
+    x = torch.from_numpy(normalize(input_channels(scan), stats)[:, r0:])[None]
     with torch.no_grad():
         want_labels, want_curb = decode(pred.model(x)[0], scan.valid[r0:])
     np.testing.assert_array_equal(labels[r0:], want_labels)

@@ -194,3 +194,37 @@ def test_every_scenario_renders_with_exact_mask(scenario):
     if near.any():
         dist, _ = cKDTree(_curb_surface(scene, float(scene.ego_s[0]))).query(world[near])
         assert dist.max() <= 0.11
+
+
+def test_variations_draw_inside_their_ranges_and_unseen_lies_outside_train():
+    from curbnet.errors import CurbnetInputError
+    from curbnet.sim.scenarios import VARIATIONS
+    train, unseen = VARIATIONS["train"], VARIATIONS["unseen"]
+    for name in ("curb_h", "crown", "cross_slope", "mount_m", "tilt_deg", "range_noise", "row_drop_p", "intensity_gain"):
+        lo, hi = getattr(train, name)
+        ulo, uhi = getattr(unseen, name)
+        assert ulo > hi or uhi < lo, name                         # every generalization parameter is outside training
+    plain = build_scene("curve", 4, 3)
+    for seed in range(4):
+        s = build_scene("curve", seed, 3, "train")
+        assert np.all((s.sides[:, 2] >= 0.04) & (s.sides[:, 2] <= 0.25)) and 1.5 <= s.mount_m <= 2.2
+        assert abs(s.cross_slope) <= 0.04 and max(map(abs, s.mount_tilt)) <= np.deg2rad(2.0) + 1e-9
+        u = build_scene("curve", seed, 3, "unseen")
+        assert np.all(u.sides[:, 2] > 0.25) and u.mount_m > 2.2 and abs(u.cross_slope) > 0.04
+    again = build_scene("curve", 4, 3)
+    assert np.array_equal(plain.sides, again.sides) and plain.cross_slope == 0.0 and plain.mount_tilt == (0.0, 0.0)
+    with pytest.raises(CurbnetInputError, match="variation"):
+        build_scene("curve", 0, 3, "nope")
+
+
+def test_randomized_street_keeps_exact_truth():
+    """Cross-slope, mount tilt and height: the curb mask still lies on the curb lines, the road under the sensor."""
+    scene = build_scene("straight", 2, 2, "train")
+    scan, truth = render(scene, 0, np.random.default_rng(0))
+    near = truth.curb & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) < 20)
+    lines = np.concatenate([truth.left, truth.right])
+    d, _ = cKDTree(lines).query(scan.xyz[near][:, :2].astype(np.float64))
+    assert near.sum() > 50 and np.median(d) < 0.15
+    road = scan.valid & (scan.labels == C.ROAD) & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) < 6)
+    assert abs(-np.median(scan.xyz[..., 2][road]) - scene.mount_m) < 0.15
+    assert scan.valid.mean() > 0.5

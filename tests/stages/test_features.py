@@ -44,12 +44,15 @@ def test_no_curb_no_candidates_on_crowned_sloped_road():
     assert curb.sum() < 10
 
 
-def test_score_gates_candidates():
+def test_score_is_evidence_not_a_gate_unless_asked():
     scan = make_scan()
     base, _ = _run(scan)
-    gated, _ = _run(scan, score=np.zeros(scan.shape, np.float32))
-    assert base.any() and not gated.any()
-    plain = FeatureConfig(limit_at_min=1.0, limit_at_confident=1.0)       # gate only
+    low, _ = _run(scan, score=np.zeros(scan.shape, np.float32))            # an uninformative score
+    assert base.any() and (low == base).all()                             # changes nothing
+    gate = FeatureConfig(score_gate=0.5)
+    gated, _ = _run(scan, gate, score=np.zeros(scan.shape, np.float32))
+    assert not gated.any()
+    plain = FeatureConfig(score_gate=0.5, limit_at_min=1.0, limit_at_confident=1.0)   # gate only
     kept, _ = _run(scan, plain, score=np.ones(scan.shape, np.float32))
     assert (kept == base).all()
 

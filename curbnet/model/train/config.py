@@ -22,7 +22,8 @@ class AugmentConfig:
     intensity_noise: float = 2.0   # per-cell additive intensity noise std (sensor units)
     crop_width: int = 0            # random circular crop of this many columns; 0 = whole ring
     curb_crop_p: float = 0.0       # with this probability a crop is centred on a curb cell (curbs are rare)
-    z_shift_m: float = 0.0         # max |shift| of all heights: sensor mounting height differs by vehicle
+    z_shift_m: float = 0.0         # max |shift| of all heights (points layout only: RangeNet's heights are relative)
+    intensity_drop_p: float = 0.0  # probability that a sample's intensity is replaced by its typical level
 
 
 def default_pandaset_root() -> str:
@@ -43,6 +44,9 @@ class DataConfig:
     sim_ratio: float = 0.0                # share of training samples drawn from synthetic scans
     sim_intensity_match: bool = False     # map synthetic intensities per class onto the real training
                                           # frames' distribution (data.match_intensity)
+    sim_variation: str = "default"        # curbnet.sim.scenarios.VARIATIONS: "train" is the domain randomization
+    sim_val_scenarios: tuple[str, ...] = ()  # synthetic validation sequences (with the epoch choice and
+    sim_val_seed: int = 50000                # the calibration), seeds sim_val_seed + i: never trained on
     samples_per_epoch: int = 400
     batch_size: int = 8
     cache_dir: str = "runs/cache"         # converted PandaSet frames (.npz); "" = memory only

@@ -18,7 +18,7 @@ from ..checkpoint import ModelConfig, save_checkpoint
 from ...config import parse_frames
 from .data import Sample, augment, class_frequencies, load_pandaset, load_sim, match_intensity
 from ..evaluate_cnn import CnnMetrics
-from ..inputs import NormStats, compute_stats, normalize
+from ..inputs import CHANNELS, NormStats, compute_stats, normalize
 from .config import default_pandaset_root
 
 log = logging.getLogger(__name__)
@@ -75,16 +75,22 @@ class RangeNetData(L.LightningDataModule):
             root = d.pandaset_root or default_pandaset_root()
             key = (root, d.train_frames, d.val_frames)
             if key not in _CACHE:
-                _CACHE[key] = (load_pandaset(root, parse_frames(d.train_frames), d.cache_dir or None),
-                               load_pandaset(root, parse_frames(d.val_frames), d.cache_dir or None))
+                _CACHE[key] = (load_pandaset(root, parse_frames(d.train_frames), d.cache_dir or None, "rangenet"),
+                               load_pandaset(root, parse_frames(d.val_frames), d.cache_dir or None, "rangenet"))
             self.real, self.val = _CACHE[key]
             self.sim = []
             if d.sim_ratio > 0:
-                skey = (tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames, d.sim_stride, cfg.seed)
+                skey = (tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames, d.sim_stride, cfg.seed, d.sim_variation)
                 if skey not in _CACHE:
                     _CACHE[skey] = load_sim(tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames,
-                                            d.sim_stride, cfg.seed, d.cache_dir or None)
+                                            d.sim_stride, cfg.seed, d.cache_dir or None, "rangenet", d.sim_variation)
                 self.sim = _CACHE[skey]
+            if d.sim_val_scenarios:
+                vkey = ("val", tuple(d.sim_val_scenarios), d.sim_frames, d.sim_stride, d.sim_val_seed, d.sim_variation)
+                if vkey not in _CACHE:
+                    _CACHE[vkey] = load_sim(tuple(d.sim_val_scenarios), 1, d.sim_frames, d.sim_stride,
+                                            d.sim_val_seed, d.cache_dir or None, "rangenet", d.sim_variation)
+                self.val = self.val + _CACHE[vkey]
                 if d.sim_intensity_match and self.real:
                     self.sim = match_intensity(self.sim, self.real)
             if d.sim_ratio == 1.0:
@@ -92,7 +98,9 @@ class RangeNetData(L.LightningDataModule):
         train_pool = self.real + self.sim
         if not train_pool or not self.val:
             raise CurbnetInputError("training data", "needs at least one training and one validation scan")
-        self.stats = compute_stats(s.raw for s in train_pool)
+        if any(s.kind != "rangenet" for s in train_pool + self.val):
+            raise CurbnetInputError("training data", "RangeNet trains on samples of kind 'rangenet' (data.sample_from_scan(..., kind='rangenet'))")
+        self.stats = compute_stats((s.raw for s in train_pool), CHANNELS)
         self.class_freq = class_frequencies(train_pool)
         self.train_set = TrainSet(self.real, self.sim, cfg, self.stats)
 

@@ -24,8 +24,8 @@ def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
     """Per-cell factor on the feature tests' lower limits from the CNN's curb score (same shape).
 
     Linear from limit_at_min at score_min to limit_at_confident at score_confident, constant
-    beyond: where the network is sure, a weaker height step suffices; where it barely passes the
-    gate, the geometry must be clearer than usual.
+    beyond: where the (calibrated) network is sure, a weaker height step suffices. With
+    limit_at_min 1 (the default) a low or uninformative score changes nothing.
     """
     return np.interp(score, [cfg.score_min, max(cfg.score_confident, cfg.score_min + 1e-6)],
                      [cfg.limit_at_min, cfg.limit_at_confident])
@@ -39,8 +39,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     ----------
     xyz : (H, W, 3) float32 metres, sensor frame
     on_road : (H, W) bool, on-road cells inside the ROI
-    score : optional (H, W) float in [0, 1], a per-cell curb score that gates candidates and scales
-        the tests' lower limits (`limit_scale`)
+    score : optional (H, W) float in [0, 1], a per-cell curb probability that scales the tests'
+        lower limits (`limit_scale`) and, with score_gate > 0, gates the candidates
 
     Returns
     -------
@@ -81,8 +81,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                                        None if scale is None else scale[cell])
         img.reshape(-1)[cell[col]] = True
         low.reshape(-1)[cell[col_low]] = True
-    if score is not None:
-        gate = np.asarray(score)[rows] >= cfg.score_min
+    if score is not None and cfg.score_gate > 0:
+        gate = np.asarray(score)[rows] >= cfg.score_gate
         img &= gate
         low &= gate
     out[rows], foot[rows] = img, low

@@ -40,10 +40,13 @@ class FeatureConfig:
     face_fraction: float = 0.2       # 1, face points from a foot up to this fraction of the step are fitted too (0: off)
     foot_tol: float = 0.03           # m, a foot point lies at most this far above the lowest road-side height near the step
     foot_band_m: float = 0.1         # m, around a foot, road-level points this close (horizontally) are foot too
-    score_min: float = 0.5           # 1, with a curb score, cells below it are no candidates...
-    score_confident: float = 0.9     # 1, ...and from score_min to this score the lower limits (height
-    limit_at_min: float = 1.0        # step, std, smoothness) scale from this factor (tightened
-    limit_at_confident: float = 0.5  # where the CNN barely passes) to this one (relaxed where it is sure)
+    score_gate: float = 0.0          # 1, with a curb score, cells below it are no candidates (0: no gate;
+                                     # the score is evidence: a scan unlike the training data scores low)
+    score_min: float = 0.5           # 1, from this curb probability to score_confident the lower limits
+    score_confident: float = 0.9     # (height step, std, smoothness) scale from limit_at_min (1: as
+    limit_at_min: float = 1.0        # without a score) to limit_at_confident (relaxed where the
+    limit_at_confident: float = 0.5  # calibrated CNN is sure); below score_min: limit_at_min
+    score_weight_floor: float = 0.5  # 1, fit weight of a candidate the CNN scores 0 (1 at score 1)
 
     def check(self) -> None:
         require(0 <= self.side_near < self.side_far and self.height_min < self.height_max, "features",

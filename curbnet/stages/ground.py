@@ -1,0 +1,306 @@
+"""Stage 2 without labels: a ground model over the range image, the label-free on/off-road split.
+
+Each column of an organized scan looks out along one azimuth, its rows from the lowest beam (the
+nearest ground) up to the horizon. `column_ground` walks every column outward, all columns at
+once, one row per step, and keeps per column the last ground cell it accepted, the ground's grade
+there, and the last *flat* cell (the base of the current run of steps):
+
+    flat    |z - (z_prev + grade * dr)| <= min(flat_tol + slope_tol * dr, max_dev), dr = r - r_prev
+            (r horizontal range, z height, sensor frame): the ground goes on as it went; the
+            cell becomes the base, and the grade is re-measured over dr >= grade_min_dr
+    step    any other cell within obstacle_height above the base is ground too, but *weak*: a
+            curb face and the sidewalk edge just beyond it, or the lowest centimetres of a car
+    burst   a cell more than obstacle_height above the base means the run was an obstacle's
+            foot: its weak cells are not ground; a cell flat against the base (the same test
+            from the base) is ground again, so ground seen beyond or under an obstacle is found
+    under   the base right under a vertical face (one rising within foot_m of it) is weak ground
+            if it lies within foot_lift of the ground before it (a wall's foot on the sidewalk),
+            not ground if higher (a car's lowest return)
+
+The first cell of a column is compared with a virtual ground cell under the sensor at the
+estimated sensor height (`sensor_height`: the most common lowest near return of a column, so any
+sensor on any mounting finds its road) within init_tol + init_slope * r. Rows that look above
+`max_elevation_deg` are never ground. Cost: ~30 operations on 1,856-wide rows per row below the
+horizon (47 on the Pandar64), a few ms a frame.
+
+`PatchworkGround` runs Patchwork++ (`pypatchworkpp`, Lee et al. 2022) instead (`method:
+patchwork`); measured against the walk on the tuning data it found fewer of the road and sidewalk
+cells beside curbs on curves and at junctions, was less precise and took longer (README), and it
+has no notion of weak ground. `GroundModel` is what either returns: the ground mask, its weak
+part, and each cell's height above the ground in front of it (a CNN input that means the same on
+any sensor).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import require
+
+
+@dataclass
+class GroundConfig:
+    method: str = "columns"           # "columns" (the per-column walk) or "patchwork" (Patchwork++)
+    min_range: float = 2.0            # m, horizontal; closer returns (the ego vehicle) are never ground
+    max_elevation_deg: float = 2.0    # deg, sensor frame: rows whose nominal elevation is higher are skipped
+    sensor_height: float = 0.0        # m above the road; 0: estimated per scan (`sensor_height`)
+    height_near_m: float = 10.0       # m, horizontal: the returns the sensor height is estimated from
+    init_tol: float = 0.2             # m, a column's first ground cell lies within this of the
+    init_slope: float = 0.04          # estimated road height, plus this per metre of range (1)
+    max_slope: float = 0.15           # 1, steepest ground grade followed (the grade is tracked per column)
+    slope_tol: float = 0.04           # 1, change of grade allowed per metre between ground cells...
+    max_dev: float = 0.2              # m, ...up to this much (ground beyond a long occlusion)
+    grade_min_dr: float = 0.3         # m, the grade is measured between ground cells at least this far apart
+    flat_tol: float = 0.03            # m, height noise allowed between neighbouring ground cells
+    foot_m: float = 0.3               # m, horizontal: an obstacle rising within this of its base stands on it;
+    foot_lift: float = 0.1            # m, its base is ground (weak) only if this close to the ground before it
+    obstacle_height: float = 0.4      # m, a run of steps rising more than this above its base is an obstacle
+    back_tol: float = 0.1             # m, a cell closer than the previous ground cell by more than this is not ground
+
+    def check(self) -> None:
+        require(self.method in ("columns", "patchwork"), "ground", "method must be 'columns' or 'patchwork'")
+        require(self.min_range >= 0 and self.sensor_height >= 0 and self.height_near_m > self.min_range,
+                "ground", "min_range >= 0 m, sensor_height >= 0 m, height_near_m > min_range")
+        require(self.max_slope >= 0 and self.flat_tol > 0 and self.max_dev >= self.flat_tol and self.obstacle_height > 0,
+                "ground", "max_slope >= 0, flat_tol > 0 m, max_dev >= flat_tol, obstacle_height > 0 m")
+
+
+@dataclass
+class GroundModel:
+    ground: np.ndarray         # (H, W) bool, cells on the ground (road, sidewalk, terrain)
+    weak: np.ndarray           # (H, W) bool, ground cells on a step (subset of ground): curb faces, obstacle feet
+    height: np.ndarray         # (H, W) float32 m, height above the last ground cell in front (0 where invalid)
+    sensor_height: float       # m, of the sensor above the road (estimated or configured)
+
+
+def horizontal_range(xyz: np.ndarray) -> np.ndarray:
+    """(H, W) float32 m, hypot(x, y) of (H, W, 3) points."""
+    return np.hypot(xyz[..., 0], xyz[..., 1])
+
+
+def sensor_height(z: np.ndarray, r: np.ndarray, usable: np.ndarray, cfg: GroundConfig) -> float:
+    """Metres from the sensor down to the road: the most common lowest return of a column.
+
+    Per column the lowest usable return within height_near_m is the road wherever the column
+    sees any (a car beside the ego only lifts its own columns); the mode over columns (5 cm
+    bins, 0.5-3.5 m below the sensor) ignores those. Falls back to 1.8 m without such returns.
+
+    z, r : (h, W) m, sensor frame; usable : (h, W) bool
+    """
+    if cfg.sensor_height > 0:
+        return float(cfg.sensor_height)
+    near = usable & (r <= cfg.height_near_m)
+    low = np.where(near, z, np.inf).min(axis=0)                  # (W,) m, lowest near return per column
+    low = low[(low > -3.5) & (low < -0.5)]
+    if low.size < 20:
+        return 1.8
+    hist = np.bincount(((-low - 0.5) / 0.05).astype(np.int64), minlength=60)   # (60,) 5 cm bins
+    k = int(np.argmax(np.convolve(hist, np.ones(3), mode="same")))               # smoothed mode
+    mode = 0.5 + 0.05 * (k + 0.5)
+    return float(np.median(-low[np.abs(-low - mode) <= 0.075]))                  # refined within its bins
+
+
+def first_row_below(xyz: np.ndarray, valid: np.ndarray, max_elevation_deg: float, col_step: int = 8) -> int:
+    """Index of the first row whose returns mostly lie at or below `max_elevation_deg`.
+
+    Rows are highest beam first, so every row before it looks above that elevation (or has no
+    return at all). Measured on every `col_step`-th column of the scan itself, so it holds for any
+    sensor and mounting; returns H when no row qualifies.
+
+    xyz : (H, W, 3) m, sensor frame; valid : (H, W) bool
+    """
+    p = xyz[:, ::col_step]                                             # (H, W / step, 3) m, sensor frame
+    v = valid[:, ::col_step]                                           # (H, W / step) bool
+    with np.errstate(invalid="ignore"):                                # invalid cells may hold anything
+        up = p[..., 2] > np.float32(np.tan(np.radians(max_elevation_deg))) * np.hypot(p[..., 0], p[..., 1])
+    n = v.sum(1)                                                       # (H,) returns per row
+    low = (n > 0) & (2 * (up & v).sum(1) <= n)                         # (H,) bool, mostly at or below
+    return int(np.argmax(low)) if low.any() else xyz.shape[0]
+
+
+def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> GroundModel:
+    """The per-column ground walk of the module docstring.
+
+    Parameters
+    ----------
+    xyz : (H, W, 3) float32 m, sensor frame (x forward, z up); rows highest beam first
+    valid : (H, W) bool
+
+    Returns
+    -------
+    GroundModel
+    """
+    h, w = valid.shape
+    top = first_row_below(xyz, valid, cfg.max_elevation_deg)
+    ground = np.zeros((h, w), bool)
+    weak = np.zeros((h, w), bool)
+    height = np.zeros((h, w), np.float32)
+    if top >= h:
+        return GroundModel(ground, weak, height, cfg.sensor_height or 1.8)
+    n = h - top
+    # rows below the horizon, and one more row (index n) for the virtual cell under the sensor
+    z = np.empty((n + 1, w), np.float32)                        # (n + 1, W) m, sensor frame
+    r = np.zeros((n + 1, w), np.float32)                        # (n + 1, W) m, horizontal range
+    sub = xyz[top:]
+    z[:n] = sub[..., 2]
+    x, y = sub[..., 0], sub[..., 1]
+    np.sqrt(x * x + y * y, out=r[:n])
+    usable = valid[top:] & (r[:n] >= cfg.min_range)            # (n, W) bool
+    h0 = sensor_height(z[:n], r[:n], usable, cfg)
+    z[n] = -h0
+    init_slack = cfg.init_tol + cfg.init_slope * r[:n]          # (n, W) m, against the virtual cell
+    g, wk = ground[top:], weak[top:]                            # (n, W) views, filled row by row
+    over = np.zeros((n, w), bool)                               # (n, W) the cell rose too far above its run's base
+    base_row = np.empty((n, w), np.int32)                       # (n, W) row of the base of the cell's run (n: virtual)
+
+    # per column: the last accepted cell, the ground grade there, and the last flat cell (the run base)
+    z_prev = np.full(w, -h0, np.float32)                        # (W,) m
+    r_prev = np.zeros(w, np.float32)                            # (W,) m
+    grade = np.zeros(w, np.float32)                             # (W,) 1, dz / dr of the ground so far
+    z_base = z_prev.copy()                                      # (W,) m
+    r_base = r_prev.copy()                                      # (W,) m
+    b_row = np.full(w, n, np.int32)                             # (W,)
+    first = np.ones(w, bool)                                    # (W,) nothing accepted yet
+    tol, spread, max_grade = np.float32(cfg.flat_tol), np.float32(cfg.slope_tol), np.float32(cfg.max_slope)
+    cap = np.float32(cfg.max_dev)
+    back, obstacle, min_dr = np.float32(-cfg.back_tol), np.float32(cfg.obstacle_height), np.float32(cfg.grade_min_dr)
+    for i in range(n - 1, -1, -1):
+        zi, ri = z[i], r[i]
+        dr = ri - r_prev
+        ui = usable[i] & (dr >= back)
+        np.maximum(dr, 0, out=dr)
+        dz = zi - z_prev
+        # flat: |z - (z_prev + grade * dr)| <= flat_tol + slope_tol * dr, the ground goes on as it went
+        dev = grade * dr
+        np.subtract(dz, dev, out=dev)
+        np.abs(dev, out=dev)
+        slack = spread * dr
+        slack += tol
+        np.minimum(slack, cap, out=slack)
+        np.copyto(slack, init_slack[i], where=first)
+        flat = ui & (dev <= slack)
+        # ...or as it went at the run's base: the ground again beyond an obstacle (or a step back down)
+        db = np.maximum(ri - r_base, 0)
+        dev_b = np.abs(zi - z_base - grade * db)
+        slack_b = np.minimum(spread * db + tol, cap)
+        flat |= ui & ~first & (dev_b <= slack_b)
+        free = ui > flat
+        low = zi - z_base <= obstacle                           # within obstacle_height of the run's base
+        step = np.logical_and(free, low, out=wk[i])
+        np.greater(free, low, out=over[i])
+        take = np.logical_or(flat, step, out=g[i])
+        base_row[i] = b_row
+        # the grade, between flat cells far enough apart to measure it
+        np.divide(dz, dr, out=grade, where=flat & (dr >= min_dr) & ~first)
+        np.clip(grade, -max_grade, max_grade, out=grade)
+        np.copyto(z_prev, zi, where=take)
+        np.copyto(r_prev, ri, where=take)
+        np.copyto(z_base, zi, where=flat)
+        np.copyto(r_base, ri, where=flat)
+        np.copyto(b_row, i, where=flat)
+        np.greater(first, take, out=first)
+    # a run that burst (a cell rose more than obstacle_height above its base) was an obstacle's
+    # foot: its weak cells are not ground
+    cols = np.arange(w, dtype=np.int32)
+    key = base_row * np.int32(w) + cols                         # (n, W) flat cell of the base (row n: virtual)
+    burst = np.zeros((n + 1) * w, bool)
+    burst[key[over]] = True
+    foot = wk & burst.take(key)
+    g &= ~foot
+    wk &= ~foot
+    # the ground cell right under a vertical face (one rising within foot_m of it) is at ground
+    # level, harmless to the curb tests, but may be the face's lowest return: weak, for the CNN
+    lift = np.where(usable, z[:n] - z.reshape(-1).take(key), 0)  # (n, W) m above the base before the cell
+    wall = over & (r[:n] - r.reshape(-1).take(key) <= cfg.foot_m)
+    under = np.zeros((n + 1) * w, bool)
+    under[key[wall]] = True
+    under = under[: n * w].reshape(n, w) & g                    # (n, W) ground cells a face rises from
+    high = under & (np.abs(lift) > cfg.foot_lift)               # ...that are above the ground before them
+    g &= ~high
+    wk |= under & ~high
+    height[top:] = lift
+    return GroundModel(ground, weak, height, h0)
+
+
+class PatchworkGround:
+    """Patchwork++ (`pypatchworkpp`) on a scan's valid cells; one per detector.
+
+    Patchwork++ prints on construction and keeps state between frames (its adaptive elevation
+    and flatness thresholds): it is built at the first frame (with that frame's estimated sensor
+    height), silenced, and kept; `reset()` drops it, for a new sequence.
+    """
+
+    def __init__(self, cfg: GroundConfig):
+        self.cfg = cfg
+        self.pw = None
+
+    def reset(self) -> None:
+        self.pw = None
+
+    def _build(self, h0: float):
+        try:
+            import pypatchworkpp
+        except ImportError:
+            from ..errors import CurbnetInputError
+            raise CurbnetInputError("ground.method", "patchwork needs pypatchworkpp (pip install pypatchworkpp==1.4.1)") from None
+        p = pypatchworkpp.Parameters()
+        p.verbose = False
+        p.sensor_height = h0
+        p.min_range = self.cfg.min_range
+        p.max_range = 80.0
+        p.enable_RNR = False    # reflected-noise removal reads intensity in a unit of its own
+        p.intensity_thr = 0.0   # (left uninitialised by the binding)
+        with _quiet():
+            return pypatchworkpp.patchworkpp(p)
+
+    def __call__(self, xyz: np.ndarray, valid: np.ndarray) -> GroundModel:
+        h, w = valid.shape
+        r = horizontal_range(xyz)
+        z = xyz[..., 2]
+        h0 = sensor_height(z, r, valid & (r >= self.cfg.min_range), self.cfg)
+        if self.pw is None:
+            self.pw = self._build(h0)
+        idx = np.flatnonzero(valid)
+        pts = np.zeros((idx.size, 4), np.float32)               # (N, 4) x y z (intensity unused)
+        pts[:, :3] = xyz.reshape(-1, 3)[idx]
+        with _quiet():
+            self.pw.estimateGround(pts)
+        g = np.zeros(h * w, bool)
+        g[idx[np.asarray(self.pw.getGroundIndices()).reshape(-1)]] = True
+        height = np.where(valid, z + h0, 0).astype(np.float32)  # above the estimated road plane
+        return GroundModel(g.reshape(h, w) & valid, np.zeros((h, w), bool), height, h0)
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence C-level stdout (Patchwork++ prints from C++) for the block."""
+    import sys
+    sys.stdout.flush()
+    fd = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
+
+
+class GroundModeller:
+    """The configured ground model, frame after frame (Patchwork++ keeps state; the walk does not)."""
+
+    def __init__(self, cfg: GroundConfig):
+        self.cfg = cfg
+        self.patchwork = PatchworkGround(cfg) if cfg.method == "patchwork" else None
+
+    def reset(self) -> None:
+        if self.patchwork is not None:
+            self.patchwork.reset()
+
+    def __call__(self, xyz: np.ndarray, valid: np.ndarray) -> GroundModel:
+        if self.patchwork is not None:
+            return self.patchwork(xyz, valid)
+        return column_ground(xyz, valid, self.cfg)
