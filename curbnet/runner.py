@@ -42,9 +42,13 @@ def median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
     return med
 
 
-def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True) -> dict:
+def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True, *,
+                    sinks=()) -> dict:
     """Run `det` over every frame of `seq`: OUT/<frame>.npz, OUT/summary.json and OUT/map.png.
 
+    sinks: more per-frame consumers of the results (the MQTT stream, an MCAP log): each has
+    add(scan, result), called after each frame, and close(summary), called in order at the end
+    before summary.json is written (a sink may add its own keys). On failure the caller aborts them.
     Returns the summary (frames, names, median ms per stage, map counts, the resolved config).
     """
     timings: list[dict[str, float]] = []
@@ -54,6 +58,8 @@ def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, wi
         if labels == "gt" and scan.labels is None:
             raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
         r = det.process(scan)
+        for sink in sinks:   # first: a live stream's latency counts from here
+            sink.add(scan, r)
         if seq_map is not None:  # truth drawn where the data has labels (the hybrid does not use them)
             seq_map.add(scan, r, curb_truth(scan) if scan.labels is not None else None)
         with atomic_path(out / f"{scan.name}.npz") as tmp:
@@ -68,6 +74,8 @@ def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, wi
         summary["map"] = seq_map.counts()   # frames with a fit / track per side, points drawn
         seq_map.save(out / "map.png", f"curbnet detect --labels {labels}: {Path(data_name).name}, "
                      f"{len(names)} frames (world frame)")
+    for sink in sinks:
+        sink.close(summary)
     with atomic_path(out / "summary.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=1))
     return summary

@@ -13,7 +13,7 @@ import sys
 from ..errors import CurbnetInputError
 
 # One module per command, in the order `curbnet --help` lists them.
-COMMANDS = ("convert", "show", "simulate", "detect", "bench", "train", "evaluate", "demo")
+COMMANDS = ("convert", "show", "simulate", "detect", "stream", "bench", "train", "evaluate", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -25,6 +25,8 @@ def add_parser(sub) -> None:
     p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
+    p.add_argument("--mcap", type=Path, default=None, metavar="FILE",
+                   help="also log the run to an MCAP file in Foxglove's schemas (scan with curb flags, curves, pose)")
     p.set_defaults(func=run)
 
 
@@ -32,7 +34,16 @@ def run(args: argparse.Namespace) -> int:
     cfg = config_mod.load(DetectorConfig, args.config)
     seq = load_sequence(args.data)
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
-    summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data), not args.no_map)
+    sinks = []
+    if args.mcap is not None:
+        from ..stream.mcap_log import McapSink
+        sinks.append(McapSink(args.mcap))
+    try:
+        summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data), not args.no_map, sinks=sinks)
+    except BaseException:
+        for s in sinks:
+            s.abort()
+        raise
     med = summary["median_ms"]
     print(f"{summary['frames']} frames -> {args.out} (median {med['geometric']:.1f} ms geometric, "
           f"{med.get('registration', float('nan')):.1f} ms registration"
