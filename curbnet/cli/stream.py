@@ -44,7 +44,8 @@ def add_parser(sub) -> None:
     p.add_argument("--no-map", action="store_true", help="skip OUT/map.png")
     p.add_argument("--bench", type=int, nargs="?", const=5000, default=None, metavar="N",
                    help="measure: subscribe on the same broker, report latency from detector output to subscriber for "
-                        "the run, then publish N (default 5000) of its messages back to back for throughput; OUT/bench.json")
+                        "the run, then publish N (default 5000) of its messages back to back (throughput) and up to 1000 "
+                        "at 100 Hz (latency without a backlog); OUT/bench.json")
     p.set_defaults(func=run)
 
 
@@ -86,11 +87,11 @@ def run(args: argparse.Namespace) -> int:
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
     collector = None
     if args.bench is not None:
-        from ..stream.subscriber import Collector
-        collector = Collector(host, port, list(topics(args.topic).values()))
-        if not collector.wait_subscribed(10.0):
-            collector.close()
-            raise CurbnetInputError("--mqtt", f"--bench: no broker answering at {host}:{port} within 10 s")
+        from ..stream.bench import ExternalCollector
+        try:
+            collector = ExternalCollector(host, port, [topics(args.topic)["curbs"]], len(seq), 60.0 + 2.0 * len(seq))
+        except RuntimeError as exc:
+            raise CurbnetInputError("--mqtt", f"--bench: {exc}") from None
     sinks = []
     try:
         if args.mcap is not None:
@@ -101,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         summary = run_with_sinks(Paced(seq) if args.realtime else seq, det, args, cfg, sinks)
     except BaseException:
         if collector is not None:
-            collector.close()
+            collector.proc.kill()
         raise
     st = summary["stream"]
     pub = st["publisher"]
@@ -118,22 +119,25 @@ def run(args: argparse.Namespace) -> int:
 
 
 def report_bench(collector, summary: dict, host: str, port: int, args) -> None:
-    """Latency of the run just published, then a back-to-back burst of its messages; OUT/bench.json."""
+    """Latency of the run just published, then a back-to-back burst of its messages and a paced
+    run; OUT/bench.json. The subscriber runs in its own process."""
     from ..stream.bench import burst, latency_ms
     from ..stream.sink import topics
     curbs = topics(args.topic)["curbs"]
     n = summary["stream"]["frames_published"]
-    collector.wait_for(lambda ms: sum(tp == curbs for _, tp, _ in ms) >= n, 10.0)
-    live = collector.on(curbs)
-    collector.close()
+    live = collector.result(curbs)
     result = {"live": {"frames": n, "received": len(live), **latency_ms(live),
                        "detector_total_ms_median": summary["median_ms"]["total"]}}
     print(f"bench live: {len(live)}/{n} frames received, latency detector output -> subscriber "
           f"p50 {result['live'].get('p50_ms', float('nan')):.2f} ms, p99 {result['live'].get('p99_ms', float('nan')):.2f} ms")
     if args.bench > 0 and live:
-        b = burst(host, port, [m for _, m in live], args.bench, curbs.rsplit("/", 1)[0] + "/bench")
-        result["burst"] = b
-        print(f"bench burst: {b['received']}/{b['messages']} messages of ~{b['bytes_per_msg']} B in {b['seconds']:.2f} s = "
-              f"{b['msgs_per_s']:.0f} msg/s, latency p50 {b.get('p50_ms', float('nan')):.2f} ms, p99 {b.get('p99_ms', float('nan')):.2f} ms")
+        topic = curbs.rsplit("/", 1)[0] + "/bench"
+        for key, rate in (("burst", None), ("paced_100hz", 100.0)):
+            b = burst(host, port, [m for _, m in live], args.bench if rate is None else min(args.bench, 1000), topic, rate)
+            result[key] = b
+            print(f"bench {key}: {b['acked']}/{b['messages']} messages of ~{b['bytes_per_msg']} B acknowledged in "
+                  f"{b['publish_s']:.2f} s = {b['acked_per_s']:.0f} msg/s; {b['received']} received "
+                  f"({b['received_per_s']:.0f} msg/s), latency p50 {b.get('p50_ms', float('nan')):.2f} ms, "
+                  f"p99 {b.get('p99_ms', float('nan')):.2f} ms")
     with atomic_path(args.out / "bench.json") as tmp:
         tmp.write_text(json.dumps(result, indent=1))

@@ -72,3 +72,37 @@ class Collector:
     def close(self) -> None:
         self.client.disconnect()
         self.client.loop_stop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m curbnet.stream.subscriber HOST PORT OUT TOPIC... --count N --timeout S`: a subscriber in
+    its own process (so it shares no interpreter lock with the publisher) for the bench. Prints
+    "subscribed" once it is, then writes [receive unix s, topic, message] JSON lines to OUT when
+    N messages arrived on the first topic or S seconds passed."""
+    import argparse
+    import sys
+    p = argparse.ArgumentParser()
+    p.add_argument("host")
+    p.add_argument("port", type=int)
+    p.add_argument("out")
+    p.add_argument("topics", nargs="+")
+    p.add_argument("--count", type=int, required=True)
+    p.add_argument("--timeout", type=float, required=True)
+    a = p.parse_args(argv)
+    coll = Collector(a.host, a.port, a.topics)
+    try:
+        if not coll.wait_subscribed(min(10.0, a.timeout)):
+            return 1
+        print("subscribed", flush=True)
+        coll.wait_for(lambda ms: sum(tp == a.topics[0] for _, tp, _ in ms) >= a.count, a.timeout)
+    finally:
+        coll.close()
+    with open(a.out, "w") as fh:
+        for rec in list(coll.messages):
+            fh.write(json.dumps(rec) + "\n")
+    sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

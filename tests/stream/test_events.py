@@ -125,3 +125,4 @@ def test_detector_on_parked_cars_and_a_cross_street():
     lost = next(k for k, kind, side in got if kind == "curb_lost")
     ahead = next(k for k, kind, _ in got if kind == "intersection_ahead")
     assert lost < ahead, got
+

@@ -169,3 +169,17 @@ def test_stream_bad_input_is_one_line(tmp_path, sim_run, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.geojson" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_stream_bench_reports_latency_and_throughput(broker, sim_run, tmp_path):
+    folder, results = sim_run
+    out = tmp_path / "b"
+    assert main(["stream", str(folder), "--labels", "gt", "--mqtt", broker.address, "--out", str(out),
+                 "--no-map", "--bench", "50"]) == 0
+    bench = json.loads((out / "bench.json").read_text())
+    assert bench["live"]["received"] == bench["live"]["n"] == len(results)
+    assert 0 < bench["live"]["p50_ms"] <= bench["live"]["p99_ms"]
+    for key in ("burst", "paced_100hz"):
+        b = bench[key]
+        assert b["acked"] == b["messages"] == 50 and b["dropped"] == 0 and b["received"] == 50
+        assert b["acked_per_s"] > 0 and b["n"] == 50
