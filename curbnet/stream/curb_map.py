@@ -1,8 +1,9 @@
 """A renewed curb map: the run's curb lines in the world frame (GeoJSON), compared with a previous map.
 
 Every frame, each side's curve (the tracked one where there is a track, else the fit) is sampled
-over the x range its fit rests on (clipped to 0..max_x ahead: beyond it the curve is extrapolated)
-and the samples, moved to the world frame by the scan's pose, vote for cells of a grid. A cell
+over the x range its fit rests on (clipped to 0..max_x ahead: beyond it the curve is extrapolated),
+where this frame has inlier cells near (observed_m), and the samples, moved to the world frame by
+the scan's pose, vote for cells of a grid. A cell
 seen in `min_hits` frames is curb; the centroids of those cells, ordered along the ego's path and
 split where they leave a gap, are the map's lines. Frames where a side has no fit add nothing
 (a coasting track is a prediction, not an observation).
@@ -40,6 +41,9 @@ class CurbMapConfig:
     step_m: float = 0.25          # m, along-x sampling step of each frame's curve
     max_x: float = 20.0           # m ahead of the sensor that is mapped (the range fits are judged on)
     min_hits: int = 3             # frames a cell must be seen in to be curb
+    observed_m: float = 1.0       # m, a curve sample counts only this close (in x) to one of the
+                                  # frame's own inlier cells: fits bridge openings (intersections,
+                                  # driveways) with queued points, the map must not
     gap_m: float = 2.0            # m, a line is split where consecutive cells lie farther apart
     tolerance_m: float = 0.3      # m, a curb farther than this from the other map's curbs has changed
     min_change_m: float = 2.0     # m, shorter stretches of change are not reported
@@ -48,6 +52,7 @@ class CurbMapConfig:
     def check(self) -> None:
         require(self.cell_m > 0 and self.step_m > 0 and self.max_x > 0 and self.gap_m > 0, "stream.curb_map",
                 "cell_m, step_m, max_x, gap_m > 0 m")
+        require(self.observed_m > 0, "stream.curb_map", "observed_m > 0 m")
         require(int(self.min_hits) >= 1 and self.tolerance_m > 0 and self.min_change_m >= 0 and self.corridor_m > 0,
                 "stream.curb_map", "min_hits >= 1, tolerance_m > 0 m, min_change_m >= 0 m, corridor_m > 0 m")
 
@@ -61,6 +66,13 @@ def curve_samples(coef: np.ndarray, support: np.ndarray, cfg: CurbMapConfig) -> 
         return np.zeros((0, 2))
     x = np.arange(x0, x1 + 1e-9, cfg.step_m)                       # (n,) m ahead
     return np.stack([x, np.polyval(coef, x)], axis=1)
+
+
+def _near_sorted(x: np.ndarray, xs: np.ndarray, tol: float) -> np.ndarray:
+    """(n,) bool: x within tol of any of the sorted (k,) xs (k >= 1)."""
+    i = np.clip(np.searchsorted(xs, x), 1, len(xs) - 1) if len(xs) > 1 else np.zeros(len(x), dtype=int)
+    nearest = np.minimum(np.abs(x - xs[i]), np.abs(x - xs[i - 1])) if len(xs) > 1 else np.abs(x - xs[0])
+    return nearest <= tol
 
 
 def _path_coords(path: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -112,6 +124,10 @@ class CurbMap:
             fit, tracked = getattr(result, side), getattr(result, f"{side}_tracked")
             curve = tracked if np.isfinite(tracked).all() else fit
             xy = curve_samples(curve, getattr(result, f"{side}_support"), self.cfg)   # (n, 2) m sensor
+            inliers = getattr(result, f"{side}_inliers", None)        # (H, W) bool, this frame's cells on the fit
+            if inliers is not None and len(xy):
+                xs = np.sort(scan.xyz[inliers][:, 0].astype(np.float64))   # (k,) m, sensor frame
+                xy = xy[_near_sorted(xy[:, 0], xs, self.cfg.observed_m)] if len(xs) else xy[:0]
             if not len(xy):
                 continue
             world = xy @ pose[:2, :2].T + pose[:2, 3]                # (n, 2) m world (z dropped: a map in XY)

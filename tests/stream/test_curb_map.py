@@ -110,3 +110,19 @@ def test_read_map_rejects_other_files(tmp_path):
         read_map(bad)
     with pytest.raises(CurbnetInputError, match="not found"):
         read_map(tmp_path / "missing.geojson")
+
+
+def test_only_where_the_frame_has_inliers():
+    """A fit bridging an opening (an intersection) with queued points maps only where this frame saw curb."""
+    xs = np.r_[np.arange(0.0, 6.0, 0.5), np.arange(14.0, 20.0, 0.5)]            # (k,) m, a gap 6-14 m
+    xyz = np.zeros((1, len(xs), 3), np.float32)
+    xyz[0, :, 0], xyz[0, :, 1] = xs, 4.0
+    inl = np.ones((1, len(xs)), bool)
+    m = CurbMap(CurbMapConfig(min_hits=1))
+    res = SimpleNamespace(left=np.array([0.0, 0.0, 4.0]), right=NAN3, left_tracked=NAN3, right_tracked=NAN3,
+                          left_support=np.array([0.0, 20.0]), right_support=np.full(2, np.nan),
+                          left_inliers=inl, right_inliers=np.zeros_like(inl))
+    m.add(SimpleNamespace(pose=np.eye(4), xyz=xyz), res)
+    lines = m.lines()
+    assert len(lines) == 2 and all(ln.side == "left" for ln in lines)      # split at the opening
+    assert lines[0].xy[:, 0].max() < 7.5 and lines[1].xy[:, 0].min() > 12.5
