@@ -17,16 +17,20 @@ ground:  # GroundConfig (curbnet.stages.ground): the label-free split, used when
   sensor_height: 0.0  # m above the road; 0: estimated per scan (the most common lowest near return of a column)
   height_near_m: 10.0  # m, horizontal: the returns the sensor height is estimated from
   init_tol: 0.2  # m, a column's first ground cell lies within this of the estimated road height...
-  init_slope: 0.04  # 1, ...plus this per metre of range
+  init_slope: 0.04  # 1, ...plus this per metre of range...
+  init_max: 0.4  # m, ...up to this (a column that first sees the road far out)
   max_slope: 0.15  # 1, steepest ground grade followed (the grade is tracked per column)
   slope_tol: 0.04  # 1, change of grade allowed per metre between ground cells...
   max_dev: 0.2  # m, ...up to this much (ground beyond a long occlusion)
   grade_min_dr: 0.3  # m, the grade is measured between ground cells at least this far apart
-  flat_tol: 0.03  # m, height noise allowed between neighbouring ground cells
+  flat_tol: 0.03  # m, height noise allowed between neighbouring ground cells...
+  flat_max_grade: 1.0  # 1, ...but a link steeper than this (+1 cm) is never flat (the rows up a face)
   foot_m: 0.3  # m, horizontal: an obstacle rising within this of its base stands on it;
   foot_lift: 0.1  # m, its base is ground (weak) only if this close to the ground before it
-  obstacle_height: 0.4  # m, a run of steps rising more than this above its base is an obstacle (its foot too)
+  obstacle_height: 0.4  # m, a run of steps rising more than this above its base is an obstacle (its foot too)...
+  burst_m: 1.0  # m, horizontal: ...if it rises within this of the run's last cell (a wall beyond a gap is not the run's)
   back_tol: 0.1  # m, a cell closer than the previous ground cell by more than this is not ground
+  road_step: 0.03  # m, a rise above the ground's line this high ends the ego's road in a column (the road angles' road surface)
 split:  # SplitConfig (curbnet.stages.roi): how the hybrid's CNN refines the ground model's split
   veto_confidence: 0.8  # 1, class probability above which an off-road class takes back weak ground
   sidewalk_confidence: 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable (road angles)

@@ -1,7 +1,7 @@
 # RangeNet as shipped in curbnet/weights/rangenet.pt:  python train.py --config configs/train_rangenet.yaml
 # then calibrate its curb score on the validation frames:
 #   python -m curbnet.model.calibrate runs/train/rangenet/best.pt --out curbnet/weights/rangenet.pt
-# CPU, 2 threads, under 20 minutes wall clock including data loading (Lightning max_time stops the fit).
+# CPU, under 20 minutes wall clock including data loading (Lightning max_time stops the fit at 15 min).
 # Inputs that mean the same on any sensor (curbnet.model.inputs.CHANNELS); synthetic streets drawn
 # from the "train" variation (curbnet.sim.scenarios.VARIATIONS: curbs 4-25 cm, crowns, cross-slopes,
 # mounts 1.5-2.2 m tilted up to 2 deg, noise, beam dropout, reflectivity units, parking).
@@ -49,14 +49,16 @@ optim:
   lr: 0.003
   weight_decay: 0.0001
   warmup_epochs: 1
+  by_time: true                 # anneal by max_minutes however busy the machine is (the schedule then
+                                # depends on its speed: a rerun is not bit-identical)
 trainer:
   max_epochs: 50
-  max_minutes: 14.0
+  max_minutes: 15.0
   accelerator: cpu
   devices: 1                    # cluster: devices 4, strategy ddp, num_nodes 2 (not tested here)
   strategy: auto
   num_nodes: 1
-  threads: 2
+  threads: 1                    # 1: on a shared machine 2 OpenMP threads stall (4x slower measured here)
   precision: 32-true
   deterministic: true
   fast_dev_run: 0

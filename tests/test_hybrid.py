@@ -48,3 +48,48 @@ def test_predictor_options_reach_the_predictor():
     from curbnet.hybrid import HybridDetector
     det = HybridDetector(precision="fp32", skip_above_deg=None)
     assert det.predictor.precision == "fp32" and det.predictor.skip_above_deg is None
+
+
+class _Stub:
+    """A predictor that says the same about every cell (a scan unlike anything it trained on)."""
+
+    def __init__(self, label=6, curb=0.02, confidence=0.3):
+        self.label, self.curb, self.confidence = label, curb, confidence
+        self.calls = []
+
+    def predict_all(self, scan, ground=None, confidence_at=None):
+        from curbnet.model.predict import Prediction
+        self.calls.append(ground)
+        v = scan.valid
+        return Prediction(np.where(v, self.label, 0).astype(np.uint8), np.where(v, self.curb, 0).astype(np.float32),
+                          np.where(v, self.confidence, 0).astype(np.float32))
+
+
+def test_uninformative_cnn_keeps_the_geometric_recall():
+    """Where the CNN knows nothing (flat score, unsure classes) the hybrid finds what the geometric
+    detector finds on the same (ground model) split: the score never gates."""
+    from curbnet.detector import CurbDetector
+    from curbnet.hybrid import HybridDetector
+    from curbnet.sim import simulate
+    frames = [s for s, _ in simulate("curve", 3, seed=11)]
+    hyb, geo = HybridDetector(predictor=_Stub()), CurbDetector()
+    for scan in frames:
+        a, b = hyb.process(scan), geo.process(scan.with_labels(None))
+        assert (a.curb == b.curb).all() and np.allclose(a.left, b.left, equal_nan=True)
+    assert b.curb.any()
+    assert hyb.predictor.calls[0] is not None                  # the CNN got the ground model (an input)
+    assert {"ground", "cnn", "split", "features"} <= set(a.timings)
+
+
+def test_sure_cnn_takes_back_weak_ground_only():
+    from curbnet.hybrid import HybridDetector
+    from curbnet.sim import simulate
+    scan, _ = next(iter(simulate("parked-cars", 1, seed=4)))
+    sure_car = HybridDetector(predictor=_Stub(label=7, confidence=0.99))
+    plain = HybridDetector(predictor=_Stub(label=7, confidence=0.99), use_classes=False)
+    g = sure_car.detector.ground_of(scan)
+    a, b = sure_car.process(scan), plain.process(scan)
+    assert g.weak.any()
+    # the ablation's split keeps every ground cell; the refined one drops exactly the weak ones
+    assert a.curb.sum() <= b.curb.sum()
+    assert not (a.curb & g.weak).any()

@@ -6,20 +6,24 @@ once, one row per step, and keeps per column the last ground cell it accepted, t
 there, and the last *flat* cell (the base of the current run of steps):
 
     flat    |z - (z_prev + grade * dr)| <= min(flat_tol + slope_tol * dr, max_dev), dr = r - r_prev
-            (r horizontal range, z height, sensor frame): the ground goes on as it went; the
+            (r horizontal range, z height, sensor frame), and no steeper than flat_max_grade
+            (+1 cm, so a face's rows never pass): the ground goes on as it went; the
             cell becomes the base, and the grade is re-measured over dr >= grade_min_dr
     step    any other cell within obstacle_height above the base is ground too, but *weak*: a
             curb face and the sidewalk edge just beyond it, or the lowest centimetres of a car
-    burst   a cell more than obstacle_height above the base means the run was an obstacle's
-            foot: its weak cells are not ground; a cell flat against the base (the same test
+    burst   a cell more than obstacle_height above the base, within burst_m of the run's last
+            cell, means the run was an obstacle's foot: its weak cells are not ground; a cell flat against the base (the same test
             from the base) is ground again, so ground seen beyond or under an obstacle is found
     under   the base right under a vertical face (one rising within foot_m of it) is weak ground
             if it lies within foot_lift of the ground before it (a wall's foot on the sidewalk),
             not ground if higher (a car's lowest return)
 
-The first cell of a column is compared with a virtual ground cell under the sensor at the
+Ground reached from the sensor without a step up is the ego's *road* (`GroundModel.road`: the
+road surface for the road angles, sidewalks and verges excluded). The first cell of a column is compared with a virtual ground cell under the sensor at the
 estimated sensor height (`sensor_height`: the most common lowest near return of a column, so any
-sensor on any mounting finds its road) within init_tol + init_slope * r. Rows that look above
+sensor on any mounting finds its road), extended along the road plane's grade in that column's
+direction (`ground_tilt`: a hill, a cross-slope, a tilted mount), within
+min(init_tol + init_slope * r, init_max). Rows that look above
 `max_elevation_deg` are never ground. Cost: ~30 operations on 1,856-wide rows per row below the
 horizon (47 on the Pandar64), a few ms a frame.
 
@@ -49,16 +53,20 @@ class GroundConfig:
     sensor_height: float = 0.0        # m above the road; 0: estimated per scan (`sensor_height`)
     height_near_m: float = 10.0       # m, horizontal: the returns the sensor height is estimated from
     init_tol: float = 0.2             # m, a column's first ground cell lies within this of the
-    init_slope: float = 0.04          # estimated road height, plus this per metre of range (1)
+    init_slope: float = 0.04          # estimated road height, plus this per metre of range (1),
+    init_max: float = 0.4             # m, up to this (a column that first sees the road far out)
     max_slope: float = 0.15           # 1, steepest ground grade followed (the grade is tracked per column)
     slope_tol: float = 0.04           # 1, change of grade allowed per metre between ground cells...
     max_dev: float = 0.2              # m, ...up to this much (ground beyond a long occlusion)
     grade_min_dr: float = 0.3         # m, the grade is measured between ground cells at least this far apart
-    flat_tol: float = 0.03            # m, height noise allowed between neighbouring ground cells
+    flat_tol: float = 0.03            # m, height noise allowed between neighbouring ground cells...
+    flat_max_grade: float = 1.0       # 1, ...but a link steeper than this (+1 cm) is never flat (a face)
     foot_m: float = 0.3               # m, horizontal: an obstacle rising within this of its base stands on it;
     foot_lift: float = 0.1            # m, its base is ground (weak) only if this close to the ground before it
-    obstacle_height: float = 0.4      # m, a run of steps rising more than this above its base is an obstacle
+    obstacle_height: float = 0.4      # m, a run of steps rising more than this above its base is an obstacle...
+    burst_m: float = 1.0              # m, horizontal: ...if it rises within this of the run's last cell
     back_tol: float = 0.1             # m, a cell closer than the previous ground cell by more than this is not ground
+    road_step: float = 0.03           # m, a rise above the ground's line this high ends the ego's road in a column
 
     def check(self) -> None:
         require(self.method in ("columns", "patchwork"), "ground", "method must be 'columns' or 'patchwork'")
@@ -74,6 +82,12 @@ class GroundModel:
     weak: np.ndarray           # (H, W) bool, ground cells on a step (subset of ground): curb faces, obstacle feet
     height: np.ndarray         # (H, W) float32 m, height above the last ground cell in front (0 where invalid)
     sensor_height: float       # m, of the sensor above the road (estimated or configured)
+    road: np.ndarray | None = None  # (H, W) bool, ground reached from the sensor without a step up (the
+                                    # ego's road surface, for the road angles; subset of ground); None: all ground
+
+    def __post_init__(self) -> None:
+        if self.road is None:
+            self.road = self.ground
 
 
 def horizontal_range(xyz: np.ndarray) -> np.ndarray:
@@ -101,6 +115,32 @@ def sensor_height(z: np.ndarray, r: np.ndarray, usable: np.ndarray, cfg: GroundC
     k = int(np.argmax(np.convolve(hist, np.ones(3), mode="same")))               # smoothed mode
     mode = 0.5 + 0.05 * (k + 0.5)
     return float(np.median(-low[np.abs(-low - mode) <= 0.075]))                  # refined within its bins
+
+
+def ground_tilt(x: np.ndarray, y: np.ndarray, z: np.ndarray, r: np.ndarray, usable: np.ndarray, h0: float,
+                cfg: GroundConfig) -> tuple[float, float]:
+    """(dz/dx, dz/dy) of the road plane around the sensor (a hill, a cross-slope, a tilted mount).
+
+    A least-squares plane through the lowest usable return of each column within 2 * height_near_m
+    that lies within 0.3 m of the road under the sensor, refitted once on the points within 8 cm
+    of the first fit; each grade clipped to max_slope. (0, 0) with fewer than 30 such points.
+
+    x, y, z, r : (h, W) m, sensor frame; usable : (h, W) bool
+    """
+    near = usable & (r <= 2 * cfg.height_near_m)
+    k = np.where(near, z, np.inf).argmin(axis=0)                  # (W,) row of each column's lowest return
+    cols = np.arange(z.shape[1])
+    px, py, pz = x[k, cols], y[k, cols], z[k, cols]                # (W,) m
+    ok = near[k, cols] & (np.abs(pz + h0) <= 0.3)
+    a = np.zeros(2)
+    for _ in range(2):
+        if ok.sum() < 30:
+            return 0.0, 0.0
+        m = np.column_stack([px[ok], py[ok], np.ones(ok.sum())])
+        sol = np.linalg.lstsq(m, pz[ok], rcond=None)[0]
+        a = np.clip(sol[:2], -cfg.max_slope, cfg.max_slope)
+        ok &= np.abs(pz - (a[0] * px + a[1] * py + sol[2])) <= 0.08
+    return float(a[0]), float(a[1])
 
 
 def first_row_below(xyz: np.ndarray, valid: np.ndarray, max_elevation_deg: float, col_step: int = 8) -> int:
@@ -139,7 +179,7 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> Grou
     weak = np.zeros((h, w), bool)
     height = np.zeros((h, w), np.float32)
     if top >= h:
-        return GroundModel(ground, weak, height, cfg.sensor_height or 1.8)
+        return GroundModel(ground, weak, height, cfg.sensor_height or 1.8, ground.copy())
     n = h - top
     # rows below the horizon, and one more row (index n) for the virtual cell under the sensor
     z = np.empty((n + 1, w), np.float32)                        # (n + 1, W) m, sensor frame
@@ -151,21 +191,27 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> Grou
     usable = valid[top:] & (r[:n] >= cfg.min_range)            # (n, W) bool
     h0 = sensor_height(z[:n], r[:n], usable, cfg)
     z[n] = -h0
-    init_slack = cfg.init_tol + cfg.init_slope * r[:n]          # (n, W) m, against the virtual cell
-    g, wk = ground[top:], weak[top:]                            # (n, W) views, filled row by row
+    # each column starts on the road plane's grade along its azimuth (a hill seen past a parked car)
+    gx, gy = ground_tilt(x, y, z[:n], r[:n], usable, h0, cfg)
+    az = np.arctan2(np.where(usable, y, 0).sum(0), np.where(usable, x, 0).sum(0))   # (W,) rad, column azimuth
+    init_slack = np.minimum(cfg.init_tol + cfg.init_slope * r[:n], cfg.init_max)   # (n, W) m, against the virtual cell
+    road = np.zeros((h, w), bool)
+    g, wk, rd = ground[top:], weak[top:], road[top:]            # (n, W) views, filled row by row
     over = np.zeros((n, w), bool)                               # (n, W) the cell rose too far above its run's base
     base_row = np.empty((n, w), np.int32)                       # (n, W) row of the base of the cell's run (n: virtual)
 
     # per column: the last accepted cell, the ground grade there, and the last flat cell (the run base)
     z_prev = np.full(w, -h0, np.float32)                        # (W,) m
     r_prev = np.zeros(w, np.float32)                            # (W,) m
-    grade = np.zeros(w, np.float32)                             # (W,) 1, dz / dr of the ground so far
+    grade = (gx * np.cos(az) + gy * np.sin(az)).astype(np.float32)   # (W,) 1, dz / dr of the ground so far
     z_base = z_prev.copy()                                      # (W,) m
     r_base = r_prev.copy()                                      # (W,) m
     b_row = np.full(w, n, np.int32)                             # (W,)
     first = np.ones(w, bool)                                    # (W,) nothing accepted yet
+    on_road = np.ones(w, bool)                                  # (W,) no step up taken yet: still the ego's road
     tol, spread, max_grade = np.float32(cfg.flat_tol), np.float32(cfg.slope_tol), np.float32(cfg.max_slope)
-    cap = np.float32(cfg.max_dev)
+    cap, reach, road_step = np.float32(cfg.max_dev), np.float32(cfg.burst_m), np.float32(cfg.road_step)
+    steep, noise = np.float32(cfg.flat_max_grade), np.float32(0.01)
     back, obstacle, min_dr = np.float32(-cfg.back_tol), np.float32(cfg.obstacle_height), np.float32(cfg.grade_min_dr)
     for i in range(n - 1, -1, -1):
         zi, ri = z[i], r[i]
@@ -174,14 +220,15 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> Grou
         np.maximum(dr, 0, out=dr)
         dz = zi - z_prev
         # flat: |z - (z_prev + grade * dr)| <= flat_tol + slope_tol * dr, the ground goes on as it went
-        dev = grade * dr
-        np.subtract(dz, dev, out=dev)
-        np.abs(dev, out=dev)
+        rise_s = grade * dr
+        np.subtract(dz, rise_s, out=rise_s)                    # signed: above the ground's line
+        dev = np.abs(rise_s)
         slack = spread * dr
         slack += tol
         np.minimum(slack, cap, out=slack)
         np.copyto(slack, init_slack[i], where=first)
         flat = ui & (dev <= slack)
+        flat &= dev <= steep * dr + noise                      # never up a face (5 cm rows at 17 m pass flat_tol)
         # ...or as it went at the run's base: the ground again beyond an obstacle (or a step back down)
         db = np.maximum(ri - r_base, 0)
         dev_b = np.abs(zi - z_base - grade * db)
@@ -191,7 +238,11 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> Grou
         low = zi - z_base <= obstacle                           # within obstacle_height of the run's base
         step = np.logical_and(free, low, out=wk[i])
         np.greater(free, low, out=over[i])
+        over[i] &= dr <= reach                                  # an obstacle beyond a gap is not the run's
         take = np.logical_or(flat, step, out=g[i])
+        np.logical_and(flat, on_road, out=rd[i])
+        # a step up (even a low curb that passes as flat) leaves the road for good
+        np.greater(on_road, take & (rise_s > road_step), out=on_road)
         base_row[i] = b_row
         # the grade, between flat cells far enough apart to measure it
         np.divide(dz, dr, out=grade, where=flat & (dr >= min_dr) & ~first)
@@ -221,8 +272,9 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> Grou
     high = under & (np.abs(lift) > cfg.foot_lift)               # ...that are above the ground before them
     g &= ~high
     wk |= under & ~high
+    rd &= g
     height[top:] = lift
-    return GroundModel(ground, weak, height, h0)
+    return GroundModel(ground, weak, height, h0, road)
 
 
 class PatchworkGround:

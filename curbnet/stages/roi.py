@@ -155,13 +155,16 @@ def split_from_ground(ground, valid: np.ndarray, roi: np.ndarray, labels: np.nda
 
     Returns
     -------
-    RoadSplit; without labels, every ground cell in the ROI is on-road and drivable
+    RoadSplit; without labels every ground cell in the ROI is on-road, and the ground model's
+    road (no step up from the sensor) drivable; with them, what the network surely calls road is
+    drivable too, and what it surely calls sidewalk or ground is not
     """
     on_road = ground.ground & roi
-    drivable = on_road
+    drivable = ground.road & roi
     if labels is not None:
         sure = confidence >= cfg.veto_confidence                         # (H, W) bool
         on_road = on_road & ~(ground.weak & sure & ~class_mask(labels, ON_ROAD_IDS))
-        side = (confidence >= cfg.sidewalk_confidence) & class_mask(labels, (GROUND, SIDEWALK))
-        drivable = on_road & ~side
+        told = confidence >= cfg.sidewalk_confidence
+        side = told & class_mask(labels, (GROUND, SIDEWALK))
+        drivable = on_road & (drivable | (told & class_mask(labels, DRIVABLE_IDS))) & ~side
     return RoadSplit(on_road, roi & valid & ~on_road, drivable)

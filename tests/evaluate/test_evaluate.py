@@ -74,3 +74,25 @@ def test_demo_table(tmp_path):
     t = demo_table(tmp_path)
     assert "hybrid" in t and (tmp_path / "report" / "report.md").is_file()
     assert np.isfinite([float(x) for x in t.splitlines()[3].split("|")[2:4]]).all()
+
+
+def test_generalization_sets_and_ratio_table(tmp_path):
+    from curbnet import config
+    from curbnet.evaluate.datasets import datasets
+    from curbnet.evaluate.table import generalization_table
+    from pathlib import Path
+    cfg = config.load(EvaluateConfig, Path(__file__).resolve().parents[2] / "configs" / "evaluate_generalization.yaml")
+    assert cfg.sim_variation == "unseen" and cfg.sim_seed >= 90000 and cfg.kitti and cfg.split == "test"
+    assert {"seed", "hybrid", "hybrid_no_score", "hybrid_no_ground", "hybrid_no_classes"} <= set(cfg.methods)
+    syn = config.from_dict(EvaluateConfig, {**config.to_dict(cfg), "data": "synthetic", "kitti": False, "sim_frames": 1})
+    sets = datasets(syn)
+    assert [d["name"] for d in sets] == [f"synthetic {s} (unseen)" for s in cfg.sim_scenarios]
+    scan, truth = next(iter(sets[0]["sequences"][0][1]()))
+    assert scan.source == "sim:curve" and truth.curb.any() and "outside the training ranges" in sets[0]["describe"]
+    sc = lambda f, p, r: {"scores": {"f1": f, "tol_p@0.15": p, "tol_r@0.15": r}}   # noqa: E731
+    res = {"datasets": {"a": {"methods": {"seed": sc(0.5, 0.8, 0.6), "hybrid": sc(0.47, 0.8, 0.5)}},
+                        "b": {"methods": {"seed": sc(0.5, 0.8, 0.6)}}}}
+    t = generalization_table(res)
+    rows = [r for r in t.splitlines() if r.startswith("| a")]
+    assert len(rows) == 1 and "(0.94)" in rows[0] and "(0.83)" in rows[0] and rows[0].rstrip(" |").endswith("no")
+    assert "| b" not in t

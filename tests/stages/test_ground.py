@@ -115,4 +115,4 @@ def test_cnn_refines_only_weak_ground():
     s = split_from_ground(gm, valid, valid, side, sure, SplitConfig())
     assert s.on_road.all() and not s.drivable.any()                     # sidewalk: on-road, not drivable
     plain = split_from_ground(gm, valid, valid)
-    assert plain.on_road.all() and plain.drivable.all() and not plain.off_road.any()
+    assert plain.on_road.all() and plain.drivable.all() and not plain.off_road.any()   # (no road given: all)

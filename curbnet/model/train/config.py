@@ -80,7 +80,9 @@ class LossConfig:
 class OptimConfig:
     lr: float = 3e-3
     weight_decay: float = 1e-4
-    warmup_epochs: int = 1            # then cosine decay to 0 at max_epochs
+    warmup_epochs: int = 1            # then cosine decay to 0 at max_epochs...
+    by_time: bool = False             # ...or at trainer.max_minutes, whichever comes first (the
+                                      # schedule then depends on the machine's speed: not bit-reproducible)
 
 
 @dataclass

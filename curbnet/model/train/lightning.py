@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import logging
 import shutil
+import time
 from pathlib import Path
 
 import lightning as L
@@ -119,7 +120,7 @@ def class_weights(freq: np.ndarray, power: float, cap: float) -> np.ndarray:
 
 
 class RangeNetModule(L.LightningModule):
-    def __init__(self, model: dict, weights: list, loss: dict, optim: dict, max_epochs: int):
+    def __init__(self, model: dict, weights: list, loss: dict, optim: dict, max_epochs: int, max_minutes: float = 0.0):
         super().__init__()
         self.save_hyperparameters()
         self.net = cfgmod.from_dict(ModelConfig, model).build()
@@ -184,10 +185,16 @@ class RangeNetModule(L.LightningModule):
         steps_per_epoch = max(total // max(self.hparams.max_epochs, 1), 1)
         warm = min(o["warmup_epochs"] * steps_per_epoch, total // 2)
 
+        budget = 60.0 * self.hparams.max_minutes if o.get("by_time") else 0.0   # s, the wall-clock budget
+        start = time.monotonic()
+
         def factor(step: int) -> float:
             if step < warm:
                 return (step + 1) / warm
-            return 0.5 * (1 + np.cos(np.pi * min((step - warm) / max(total - warm, 1), 1.0)))
+            done = (step - warm) / max(total - warm, 1)
+            if budget:   # the fit stops at max_minutes: anneal by then, however fast the machine is
+                done = max(done, (time.monotonic() - start) / budget)
+            return 0.5 * (1 + np.cos(np.pi * min(done, 1.0)))
         sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
 
@@ -214,7 +221,7 @@ def fit(cfg, samples=None) -> Path:
     dm = RangeNetData(cfg, samples)
     weights = class_weights(dm.class_freq, cfg.loss.class_weight_power, cfg.loss.max_class_weight)
     module = RangeNetModule(cfgmod.to_dict(cfg.model), weights.tolist(), cfgmod.to_dict(cfg.loss),
-                            cfgmod.to_dict(cfg.optim), cfg.trainer.max_epochs)
+                            cfgmod.to_dict(cfg.optim), cfg.trainer.max_epochs, cfg.trainer.max_minutes)
     t = cfg.trainer
     ckpt_cb = ModelCheckpoint(dirpath=run / "checkpoints", filename="best-{epoch:02d}", monitor="val/score",
                               mode="max", save_top_k=1, save_last=True)
