@@ -95,19 +95,27 @@ def horizontal_range(xyz: np.ndarray) -> np.ndarray:
     return np.hypot(xyz[..., 0], xyz[..., 1])
 
 
-def sensor_height(z: np.ndarray, r: np.ndarray, usable: np.ndarray, cfg: GroundConfig) -> float:
+def lowest_near(z: np.ndarray, r: np.ndarray, usable: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Row of each column's lowest usable return within `reach` m, and whether it has one: (W,) int, (W,) bool."""
+    zz = np.where(usable & (r <= reach), z, np.inf)             # (h, W) m
+    k = zz.argmin(axis=0)
+    return k, np.isfinite(zz[k, np.arange(z.shape[1])])
+
+
+def sensor_height(z: np.ndarray, r: np.ndarray, usable: np.ndarray, cfg: GroundConfig,
+                  lowest: tuple[np.ndarray, np.ndarray] | None = None) -> float:
     """Metres from the sensor down to the road: the most common lowest return of a column.
 
     Per column the lowest usable return within height_near_m is the road wherever the column
     sees any (a car beside the ego only lifts its own columns); the mode over columns (5 cm
     bins, 0.5-3.5 m below the sensor) ignores those. Falls back to 1.8 m without such returns.
 
-    z, r : (h, W) m, sensor frame; usable : (h, W) bool
+    z, r : (h, W) m, sensor frame; usable : (h, W) bool; lowest : `lowest_near(..., height_near_m)`
     """
     if cfg.sensor_height > 0:
         return float(cfg.sensor_height)
-    near = usable & (r <= cfg.height_near_m)
-    low = np.where(near, z, np.inf).min(axis=0)                  # (W,) m, lowest near return per column
+    k, ok = lowest_near(z, r, usable, cfg.height_near_m) if lowest is None else lowest
+    low = z[k, np.arange(z.shape[1])][ok]                        # (W',) m, lowest near return per column
     low = low[(low > -3.5) & (low < -0.5)]
     if low.size < 20:
         return 1.8
@@ -117,30 +125,30 @@ def sensor_height(z: np.ndarray, r: np.ndarray, usable: np.ndarray, cfg: GroundC
     return float(np.median(-low[np.abs(-low - mode) <= 0.075]))                  # refined within its bins
 
 
-def ground_tilt(x: np.ndarray, y: np.ndarray, z: np.ndarray, r: np.ndarray, usable: np.ndarray, h0: float,
-                cfg: GroundConfig) -> tuple[float, float]:
+def ground_tilt(x: np.ndarray, y: np.ndarray, z: np.ndarray, h0: float, cfg: GroundConfig,
+                lowest: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
     """(dz/dx, dz/dy) of the road plane around the sensor (a hill, a cross-slope, a tilted mount).
 
-    A least-squares plane through the lowest usable return of each column within 2 * height_near_m
-    that lies within 0.3 m of the road under the sensor, refitted once on the points within 8 cm
-    of the first fit; each grade clipped to max_slope. (0, 0) with fewer than 30 such points.
+    A least-squares plane through the lowest usable return of each column within height_near_m
+    (`lowest`, from `lowest_near`) that lies within 0.3 m of the road under the sensor, refitted
+    once on the points within 8 cm of the first fit; each grade clipped to max_slope. (0, 0) with
+    fewer than 30 such points.
 
-    x, y, z, r : (h, W) m, sensor frame; usable : (h, W) bool
+    x, y, z : (h, W) m, sensor frame
     """
-    near = usable & (r <= 2 * cfg.height_near_m)
-    k = np.where(near, z, np.inf).argmin(axis=0)                  # (W,) row of each column's lowest return
+    k, ok = lowest
     cols = np.arange(z.shape[1])
-    px, py, pz = x[k, cols], y[k, cols], z[k, cols]                # (W,) m
-    ok = near[k, cols] & (np.abs(pz + h0) <= 0.3)
-    a = np.zeros(2)
+    px, py, pz = (a[k, cols].astype(np.float64) for a in (x, y, z))   # (W,) m
+    ok = ok & (np.abs(pz + h0) <= 0.3)
+    g = np.zeros(2)
     for _ in range(2):
         if ok.sum() < 30:
             return 0.0, 0.0
-        m = np.column_stack([px[ok], py[ok], np.ones(ok.sum())])
-        sol = np.linalg.lstsq(m, pz[ok], rcond=None)[0]
-        a = np.clip(sol[:2], -cfg.max_slope, cfg.max_slope)
-        ok &= np.abs(pz - (a[0] * px + a[1] * py + sol[2])) <= 0.08
-    return float(a[0]), float(a[1])
+        m = np.column_stack([px[ok], py[ok], np.ones(ok.sum())])   # (M, 3)
+        sol = np.linalg.solve(m.T @ m + 1e-6 * np.eye(3), m.T @ pz[ok])   # normal equations: 3 x 3
+        g = np.clip(sol[:2], -cfg.max_slope, cfg.max_slope)
+        ok &= np.abs(pz - (g[0] * px + g[1] * py + sol[2])) <= 0.08
+    return float(g[0]), float(g[1])
 
 
 def first_row_below(xyz: np.ndarray, valid: np.ndarray, max_elevation_deg: float, col_step: int = 8) -> int:
@@ -189,10 +197,11 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> Grou
     x, y = sub[..., 0], sub[..., 1]
     np.sqrt(x * x + y * y, out=r[:n])
     usable = valid[top:] & (r[:n] >= cfg.min_range)            # (n, W) bool
-    h0 = sensor_height(z[:n], r[:n], usable, cfg)
+    lowest = lowest_near(z[:n], r[:n], usable, cfg.height_near_m)
+    h0 = sensor_height(z[:n], r[:n], usable, cfg, lowest)
     z[n] = -h0
     # each column starts on the road plane's grade along its azimuth (a hill seen past a parked car)
-    gx, gy = ground_tilt(x, y, z[:n], r[:n], usable, h0, cfg)
+    gx, gy = ground_tilt(x, y, z[:n], h0, cfg, lowest)
     az = np.arctan2(np.where(usable, y, 0).sum(0), np.where(usable, x, 0).sum(0))   # (W,) rad, column azimuth
     init_slack = np.minimum(cfg.init_tol + cfg.init_slope * r[:n], cfg.init_max)   # (n, W) m, against the virtual cell
     road = np.zeros((h, w), bool)
@@ -213,40 +222,62 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig) -> Grou
     cap, reach, road_step = np.float32(cfg.max_dev), np.float32(cfg.burst_m), np.float32(cfg.road_step)
     steep, noise = np.float32(cfg.flat_max_grade), np.float32(0.01)
     back, obstacle, min_dr = np.float32(-cfg.back_tol), np.float32(cfg.obstacle_height), np.float32(cfg.grade_min_dr)
+    f32 = lambda: np.empty(w, np.float32)                      # noqa: E731  (W,) scratch, reused every row
+    b8 = lambda: np.empty(w, bool)                              # noqa: E731
+    dr, dz, rise_s, dev, slack, db, zb, t1, t2 = (f32() for _ in range(9))
+    ui, flat, fb, free, low, m1 = (b8() for _ in range(6))
     for i in range(n - 1, -1, -1):
         zi, ri = z[i], r[i]
-        dr = ri - r_prev
-        ui = usable[i] & (dr >= back)
+        np.subtract(ri, r_prev, out=dr)                         # m, onward from the last accepted cell
+        np.greater_equal(dr, back, out=ui)
+        ui &= usable[i]
         np.maximum(dr, 0, out=dr)
-        dz = zi - z_prev
-        # flat: |z - (z_prev + grade * dr)| <= flat_tol + slope_tol * dr, the ground goes on as it went
-        rise_s = grade * dr
-        np.subtract(dz, rise_s, out=rise_s)                    # signed: above the ground's line
-        dev = np.abs(rise_s)
-        slack = spread * dr
+        np.subtract(zi, z_prev, out=dz)
+        # flat: |z - (z_prev + grade dr)| <= min(flat_tol + slope_tol dr, max_dev, flat_max_grade dr + 1 cm)
+        np.multiply(grade, dr, out=rise_s)
+        np.subtract(dz, rise_s, out=rise_s)                     # m, signed: above the ground's line
+        np.abs(rise_s, out=dev)
+        np.multiply(dr, spread, out=slack)
         slack += tol
         np.minimum(slack, cap, out=slack)
+        np.multiply(dr, steep, out=t1)                          # never up a face (5 cm rows at 17 m pass flat_tol)
+        t1 += noise
+        np.minimum(slack, t1, out=slack)
         np.copyto(slack, init_slack[i], where=first)
-        flat = ui & (dev <= slack)
-        flat &= dev <= steep * dr + noise                      # never up a face (5 cm rows at 17 m pass flat_tol)
+        np.less_equal(dev, slack, out=flat)
         # ...or as it went at the run's base: the ground again beyond an obstacle (or a step back down)
-        db = np.maximum(ri - r_base, 0)
-        dev_b = np.abs(zi - z_base - grade * db)
-        slack_b = np.minimum(spread * db + tol, cap)
-        flat |= ui & ~first & (dev_b <= slack_b)
-        free = ui > flat
-        low = zi - z_base <= obstacle                           # within obstacle_height of the run's base
+        np.subtract(ri, r_base, out=db)
+        np.maximum(db, 0, out=db)
+        np.subtract(zi, z_base, out=zb)                         # m above the run's base
+        np.multiply(grade, db, out=t1)
+        np.subtract(zb, t1, out=t1)
+        np.abs(t1, out=t1)
+        np.multiply(db, spread, out=t2)
+        t2 += tol
+        np.minimum(t2, cap, out=t2)
+        np.less_equal(t1, t2, out=fb)
+        flat |= fb
+        flat &= ui
+        np.greater(ui, flat, out=free)
+        np.less_equal(zb, obstacle, out=low)                    # within obstacle_height of the run's base
         step = np.logical_and(free, low, out=wk[i])
         np.greater(free, low, out=over[i])
-        over[i] &= dr <= reach                                  # an obstacle beyond a gap is not the run's
+        np.less_equal(dr, reach, out=m1)                        # an obstacle beyond a gap is not the run's
+        over[i] &= m1
         take = np.logical_or(flat, step, out=g[i])
         np.logical_and(flat, on_road, out=rd[i])
         # a step up (even a low curb that passes as flat) leaves the road for good
-        np.greater(on_road, take & (rise_s > road_step), out=on_road)
+        np.greater(rise_s, road_step, out=m1)
+        m1 &= take
+        np.greater(on_road, m1, out=on_road)
         base_row[i] = b_row
         # the grade, between flat cells far enough apart to measure it
-        np.divide(dz, dr, out=grade, where=flat & (dr >= min_dr) & ~first)
-        np.clip(grade, -max_grade, max_grade, out=grade)
+        np.greater_equal(dr, min_dr, out=m1)
+        m1 &= flat
+        np.greater(m1, first, out=m1)
+        np.divide(dz, dr, out=grade, where=m1)
+        np.minimum(grade, max_grade, out=grade)
+        np.maximum(grade, -max_grade, out=grade)
         np.copyto(z_prev, zi, where=take)
         np.copyto(r_prev, ri, where=take)
         np.copyto(z_base, zi, where=flat)
