@@ -42,15 +42,18 @@ def median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
     return med
 
 
-def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True) -> dict:
+def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True,
+                    progress: bool = True) -> dict:
     """Run `det` over every frame of `seq`: OUT/<frame>.npz, OUT/summary.json and OUT/map.png.
+
+    `progress=False` hides the per-frame bar (curbnet.fleet's workers run many sequences at once).
 
     Returns the summary (frames, names, median ms per stage, map counts, the resolved config).
     """
     timings: list[dict[str, float]] = []
     names: list[str] = []
     seq_map = SequenceMap() if with_map else None
-    for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=len(seq) < 5):
+    for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=not progress or len(seq) < 5):
         if labels == "gt" and scan.labels is None:
             raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
         r = det.process(scan)

@@ -1,4 +1,5 @@
-"""`curbnet detect DATA --out OUT`: curbs of every frame of a sequence, to .npz (see curbnet.runner)."""
+"""`curbnet detect DATA... --out OUT`: curbs of every frame of one sequence (OUT/<frame>.npz, see
+curbnet.runner), or of many (OUT/<sequence>/ each, and OUT/run.json; see curbnet.fleet)."""
 from __future__ import annotations
 
 import argparse
@@ -6,6 +7,7 @@ from pathlib import Path
 
 from .. import config as config_mod
 from ..detector import DetectorConfig
+from ..fleet import complete, detect_many, is_sequence
 from ..io import load_sequence
 from ..runner import detect_sequence, make_detector
 
@@ -14,8 +16,10 @@ THREADS_HELP = ("torch threads for the CNN (1: as fast on an idle 2-core machine
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("detect", help="detect and track curbs in every frame of a sequence")
-    p.add_argument("data", type=Path, help="PandaSet sequence folder or organized folder")
+    p = sub.add_parser("detect", help="detect and track curbs in every frame of a sequence (or of many)")
+    p.add_argument("data", type=Path, nargs="+",
+                   help="a PandaSet sequence folder or organized folder (writes OUT/<frame>.npz); or a folder of "
+                        "sequences, or several folders (writes OUT/<sequence>/ for each and OUT/run.json)")
     p.add_argument("--out", type=Path, required=True, help="output folder: <frame>.npz and summary.json")
     p.add_argument("--labels", choices=("gt", "model"), default="model",
                    help="model: the hybrid, RangeNet's classes and curb score on raw scans (default); "
@@ -25,14 +29,38 @@ def add_parser(sub) -> None:
     p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
+    p.add_argument("--workers", type=int, default=0,
+                   help="sequences at once in a local process pool (default 0: one after another, in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the sequences on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (see README)")
+    p.add_argument("--resume", action="store_true",
+                   help="skip sequences whose outputs are complete (summary.json of the same labels and config)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     cfg = config_mod.load(DetectorConfig, args.config)
-    seq = load_sequence(args.data)
+    if len(args.data) == 1 and is_sequence(args.data[0]):
+        return _one(args, cfg)
+    res = detect_many(args.data, args.out, args.labels, cfg, args.checkpoint, args.threads, not args.no_map,
+                      args.workers, args.scheduler, args.resume)
+    for r in res["sequences"]:
+        tail = {"ok": f"{r['frames']} frames, {r['seconds']:.1f} s", "skipped": "complete, skipped (--resume)",
+                "failed": f"FAILED: {r['error']}"}[r["status"]]
+        print(f"  {r['name']}: {tail}")
+    print(f"{res['ok']} ok, {res['failed']} failed, {res['skipped']} skipped of {len(res['sequences'])} sequences "
+          f"-> {args.out}/<sequence>/ ({res['executor']}, {res['seconds']:.1f} s; run summary {args.out / 'run.json'})")
+    return 2 if res["failed"] else 0
+
+
+def _one(args: argparse.Namespace, cfg: DetectorConfig) -> int:
+    """One sequence: today's layout, OUT/<frame>.npz, OUT/summary.json, OUT/map.png."""
+    if args.resume and complete(args.out, args.labels, cfg):
+        print(f"{args.out}: complete, skipped (--resume)")
+        return 0
+    seq = load_sequence(args.data[0])
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
-    summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data), not args.no_map)
+    summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data[0]), not args.no_map)
     med = summary["median_ms"]
     print(f"{summary['frames']} frames -> {args.out} (median {med['geometric']:.1f} ms geometric, "
           f"{med.get('registration', float('nan')):.1f} ms registration"

@@ -1,0 +1,311 @@
+"""Many sequences in one run, on any `concurrent.futures` executor: serial, a local process pool, or
+an existing Dask cluster (`distributed.Client(address).get_executor()`), interchangeably.
+
+`curbnet detect` with a folder of sequences (or several paths) runs one task per sequence (the
+tracker is per sequence) and writes OUT/<sequence>/ (<frame>.npz, summary.json, map.png) plus
+OUT/run.json: per sequence its status (ok / failed / skipped), frames, milliseconds and, for a
+failure, its one-line error. A bad sequence fails alone; the others finish. `curbnet evaluate`
+runs its (dataset, sequence, method group) tasks on the same executors (curbnet.evaluate.run).
+
+Every task runs with one torch / OpenMP / BLAS thread in its worker, so N workers use N cores and
+the outputs are the same bits whichever executor ran them (tests/fleet).
+
+Benchmark (serial against --workers 2 on simulated sequences): `python -m curbnet.fleet --bench`.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Iterator, Sequence
+
+from . import config as config_mod
+from .errors import CurbnetInputError
+from .io.atomic import atomic_dir, atomic_path
+
+log = logging.getLogger(__name__)
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+RUN_SUMMARY = "run.json"
+
+
+# --------------------------------------------------------------------------------------------
+# executors
+
+class SerialExecutor(Executor):
+    """Runs each task at `submit`, in this process: the default, and the reference the others match."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:   # the caller sees it from fut.result(), as from a pool
+            fut.set_exception(exc)
+        return fut
+
+
+def _one_thread_worker() -> None:
+    """Process-pool initializer: one OpenMP / BLAS / torch thread per worker (N workers, N cores)."""
+    for var in THREAD_VARS:
+        os.environ[var] = "1"      # read by OpenMP (open3d, torch) when first loaded in this worker
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
+@contextlib.contextmanager
+def _one_thread_env() -> Iterator[None]:
+    """OMP / BLAS thread variables at 1 while worker processes start (they inherit the environment)."""
+    old = {v: os.environ.get(v) for v in THREAD_VARS}
+    os.environ.update({v: "1" for v in THREAD_VARS})
+    try:
+        yield
+    finally:
+        for v, x in old.items():
+            if x is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = x
+
+
+def describe_executor(workers: int = 0, scheduler: str | None = None) -> str:
+    return f"dask {scheduler}" if scheduler else (f"processes x{workers}" if workers > 0 else "serial")
+
+
+@contextlib.contextmanager
+def make_executor(workers: int = 0, scheduler: str | None = None) -> Iterator[Executor]:
+    """A `concurrent.futures.Executor`: serial (workers 0), a pool of `workers` spawned processes,
+    or the executor of the Dask cluster at `scheduler` (e.g. tcp://10.0.0.5:8786).
+
+    Dask workers start with OMP_NUM_THREADS=1 and friends (the nanny's default environment); the
+    tasks set torch to one thread themselves.
+    """
+    if workers < 0:
+        raise CurbnetInputError("--workers", f"must be >= 0, got {workers}")
+    if scheduler and workers:
+        raise CurbnetInputError("--workers", "give --workers (a local pool) or --scheduler (a Dask cluster), not both")
+    if scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise CurbnetInputError("--scheduler", "needs dask.distributed (pip install distributed)") from None
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CurbnetInputError(f"--scheduler {scheduler}", f"no Dask scheduler answered ({type(exc).__name__}: "
+                                    f"{str(exc).splitlines()[0] if str(exc) else 'timeout'})") from None
+        try:
+            with client.get_executor() as ex:
+                yield ex
+        finally:
+            client.close()
+    elif workers > 0:
+        # spawn, not fork: a forked child of a process that loaded torch / OpenMP can hang
+        with _one_thread_env():
+            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=_one_thread_worker)
+            try:
+                yield pool
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
+    else:
+        yield SerialExecutor()
+
+
+def run_tasks(executor: Executor, fn: Callable, tasks: Sequence, on_error: Callable, progress: str = "") -> list:
+    """fn(task) for every task on `executor`; results in task order.
+
+    A task whose future raises (a worker died, or fn raised) becomes on_error(task, exc), so one
+    broken task never stops the others.
+    """
+    from tqdm import tqdm
+    futures = {executor.submit(fn, t): i for i, t in enumerate(tasks)}
+    out: list = [None] * len(tasks)
+    with tqdm(total=len(tasks), desc=progress or "tasks", unit="task", disable=not progress or len(tasks) < 2) as bar:
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                out[i] = fut.result()
+            except Exception as exc:   # noqa: BLE001 -- isolated per task, reported in its record
+                out[i] = on_error(tasks[i], exc)
+            bar.update(1)
+    return out
+
+
+def error_line(exc: BaseException) -> str:
+    """One line for a failed task: a CurbnetInputError's own message, else the type and first line."""
+    if isinstance(exc, CurbnetInputError):
+        return str(exc)
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+# --------------------------------------------------------------------------------------------
+# detect over many sequences
+
+def is_sequence(path: Path) -> bool:
+    """A sequence folder has lidar/ (PandaSet devkit or organized layout; curbnet.io.load_sequence)."""
+    return (Path(path) / "lidar").is_dir()
+
+
+def find_sequences(paths: Iterable[str | Path], exclude: Path | None = None) -> list[tuple[str, Path]]:
+    """(name, folder) of every sequence: each path is a sequence, or a folder whose subfolders are.
+
+    In a folder of sequences every visible subfolder counts (one without lidar/ fails as its own
+    task, loudly); `exclude` (the output folder) is left out. Names must be unique: they name OUT/<name>/.
+    """
+    found: list[tuple[str, Path]] = []
+    for p in map(Path, paths):
+        if not p.is_dir():
+            raise CurbnetInputError(p, "folder not found")
+        if is_sequence(p):
+            found.append((p.resolve().name, p))
+            continue
+        subs = sorted(q for q in p.iterdir() if q.is_dir() and not q.name.startswith(".")
+                      and (exclude is None or q.resolve() != exclude.resolve()))
+        if not any(is_sequence(q) for q in subs):
+            raise CurbnetInputError(p, "neither a sequence (lidar/) nor a folder of sequences (*/lidar/)")
+        found += [(q.name, q) for q in subs]
+    seen: dict[str, Path] = {}
+    for name, p in found:
+        if name in seen:
+            raise CurbnetInputError(p, f"two sequences named {name!r} ({seen[name]} and {p}): outputs would collide")
+        seen[name] = p
+    return found
+
+
+@dataclass(frozen=True)
+class DetectTask:
+    """One sequence to detect (what a worker needs; picklable)."""
+
+    name: str                  # OUT/<name>/
+    data: str                  # the sequence folder, as given
+    out: str                   # the sequence's output folder
+    labels: str                # "gt" or "model"
+    config: object             # DetectorConfig
+    checkpoint: str | None     # RangeNet checkpoint for labels "model" (None: shipped)
+    threads: int = 1           # torch threads in the worker
+    with_map: bool = True
+
+
+def complete(out: Path, labels: str, config) -> bool:
+    """True if `out` holds a finished run of these labels and config: summary.json (written last)
+    parses, matches them, and every frame it names has its .npz (and map.png if it drew one)."""
+    try:
+        s = json.loads((Path(out) / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    if s.get("labels") != labels or s.get("config") != config_mod.to_dict(config):
+        return False
+    names = s.get("names") or []
+    return (len(names) == s.get("frames") and all((Path(out) / f"{n}.npz").is_file() for n in names)
+            and ("map" not in s or (Path(out) / "map.png").is_file()))
+
+
+def _record(task: DetectTask, status: str, seconds: float = 0.0, summary: dict | None = None, error: str | None = None) -> dict:
+    summary = summary or {}
+    med, frames = summary.get("median_ms", {}), summary.get("frames", 0)
+    return {"name": task.name, "data": task.data, "status": status, "frames": frames, "seconds": round(seconds, 3),
+            "ms_per_frame": round(1e3 * seconds / frames, 1) if frames else None,   # wall, loading included
+            "median_ms": {k: med[k] for k in ("geometric", "total") if k in med}, "error": error}
+
+
+def detect_task(task: DetectTask) -> dict:
+    """Detect one sequence into task.out (written whole or not at all); its run record, never raises
+    for bad input: a failure is its record's one-line error."""
+    from .io import load_sequence
+    from .runner import detect_sequence, make_detector
+    t0 = time.perf_counter()
+    try:
+        seq = load_sequence(task.data)
+        det = make_detector(task.labels, task.config, Path(task.checkpoint) if task.checkpoint else None, task.threads)
+        with atomic_dir(task.out) as tmp:
+            summary = detect_sequence(seq, det, tmp, task.labels, task.config, task.data, task.with_map, progress=False)
+    except Exception as exc:   # noqa: BLE001 -- a bad sequence fails alone
+        log.debug("sequence %s failed", task.name, exc_info=True)
+        return _record(task, "failed", time.perf_counter() - t0, error=error_line(exc))
+    return _record(task, "ok", time.perf_counter() - t0, summary)
+
+
+def detect_many(paths: Sequence[str | Path], out: Path, labels: str, config, checkpoint: Path | None = None,
+                threads: int = 1, with_map: bool = True, workers: int = 0, scheduler: str | None = None,
+                resume: bool = False, progress: bool = True) -> dict:
+    """Detect every sequence under `paths` into OUT/<name>/ on the chosen executor; writes and
+    returns the run summary OUT/run.json (per sequence: status, frames, seconds, error)."""
+    out = Path(out)
+    seqs = find_sequences(paths, exclude=out)
+    tasks = [DetectTask(name, str(p), str(out / name), labels, config, str(checkpoint) if checkpoint else None,
+                        threads, with_map) for name, p in seqs]
+    todo = [t for t in tasks if not (resume and complete(Path(t.out), labels, config))]
+    t0 = time.perf_counter()
+    done: dict[str, dict] = {}
+    if todo:
+        with make_executor(workers, scheduler) as ex:
+            recs = run_tasks(ex, detect_task, todo, lambda t, exc: _record(t, "failed", error=error_line(exc)),
+                             progress="detect sequences" if progress else "")
+        done = {r["name"]: r for r in recs}
+    records = [done.get(t.name) or _record(t, "skipped", error=None) for t in tasks]
+    run = {"command": "detect", "labels": labels, "executor": describe_executor(workers, scheduler),
+           "seconds": round(time.perf_counter() - t0, 3),
+           **{k: sum(r["status"] == k for r in records) for k in ("ok", "failed", "skipped")},
+           "sequences": records}
+    with atomic_path(out / RUN_SUMMARY) as tmp:
+        tmp.write_text(json.dumps(run, indent=1))
+    return run
+
+
+# --------------------------------------------------------------------------------------------
+# benchmark: python -m curbnet.fleet --bench
+
+def bench(root: Path, sequences: int = 4, frames: int = 20, workers: int = 2, labels: str = "gt", repeats: int = 1) -> dict:
+    """Wall time of a `sequences`-sequence run serially and with `workers` processes (simulated
+    streets under root/seqs, made once); prints and returns the times and the speed-up."""
+    from . import sim
+    from .detector import DetectorConfig
+    scen = ("straight", "curve", "intersection", "parked-cars", "s-curve", "driveways")
+    data = Path(root) / "seqs"
+    for i in range(sequences):
+        d = data / f"{scen[i % len(scen)]}_{i}"
+        if not (d / "poses.json").is_file():
+            sim.write_sequence(d, scen[i % len(scen)], frames, seed=500 + i)
+    cfg = DetectorConfig()
+    res: dict = {"sequences": sequences, "frames": frames, "labels": labels, "cpus": os.cpu_count(), "serial_s": [], f"workers{workers}_s": []}
+    for _ in range(repeats):
+        for key, w in (("serial_s", 0), (f"workers{workers}_s", workers)):
+            with _one_thread_env():   # serial pinned to one thread too: one core per sequence either way
+                t0 = time.perf_counter()
+                run = detect_many([data], Path(root) / f"out_{key}", labels, cfg, workers=w, with_map=True, progress=False)
+                res[key].append(time.perf_counter() - t0)
+            if run["failed"]:
+                raise RuntimeError(f"benchmark run failed: {run['sequences']}")
+    import statistics
+    s, p = statistics.median(res["serial_s"]), statistics.median(res[f"workers{workers}_s"])
+    res["speedup"] = s / p
+    print(f"fleet bench: {sequences} simulated sequences x {frames} frames, --labels {labels}, {os.cpu_count()} CPUs: "
+          f"serial {s:.1f} s, --workers {workers} {p:.1f} s, speed-up {s / p:.2f}x (median of {repeats})")
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m curbnet.fleet", description="fleet benchmark: serial against --workers N")
+    p.add_argument("--bench", action="store_true", required=True)
+    p.add_argument("--root", type=Path, default=Path("runs/fleet_bench"), help="scratch folder (sequences are kept for re-runs)")
+    p.add_argument("--sequences", type=int, default=4)
+    p.add_argument("--frames", type=int, default=20)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--labels", choices=("gt", "model"), default="gt")
+    p.add_argument("--repeats", type=int, default=3)
+    a = p.parse_args(argv)
+    res = bench(a.root, a.sequences, a.frames, a.workers, a.labels, a.repeats)
+    (a.root / "bench.json").write_text(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":   # the guard spawned workers need
+    sys.exit(main())
