@@ -20,6 +20,10 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, help="run folder (default runs/evaluate)")
     p.add_argument("--sim-frames", type=int, default=None, help="frames per synthetic sequence")
     p.add_argument("--no-report", action="store_true", help="table only, no report/")
+    p.add_argument("--workers", type=int, default=0,
+                   help="tasks (dataset x sequence x method group) at once in a local process pool (default 0: serial)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the tasks on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (see README)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,8 +35,8 @@ def run(args: argparse.Namespace) -> int:
     if args.no_report:
         over["report"] = False
     cfg = config_mod.from_dict(EvaluateConfig, {**config_mod.to_dict(cfg), **over}, "evaluate")
-    res = evaluate(cfg)
+    res = evaluate(cfg, args.workers, args.scheduler)
     print(res["table"])
-    print(f"\n{res['seconds']:.0f} s; table, results.json and config.yaml in {cfg.out_dir}"
+    print(f"\n{res['seconds']:.0f} s ({res['executor']}); table, results.json and config.yaml in {cfg.out_dir}"
           + (f", report in {res['report']}" if "report" in res else ""))
     return 0

@@ -22,6 +22,8 @@ class EvaluateConfig:
     max_range: float = 30.0        # m, horizontal; cells farther away are not scored (curb truth range)
     threads: int = 2               # torch CPU threads
     out_dir: str = "runs/evaluate"  # run folder: table.txt, results.json, config.yaml, report/
+    sim_cache: str = ""            # synthetic sequences rendered once, read by every task: "" = out_dir/sim_cache;
+                                   # "memory" = rendered inside each task (no shared folder; slower)
     report: bool = True
     progress: bool = True
 

@@ -1,15 +1,65 @@
 """The data every method is scored on: the PandaSet 002 test frames (truth by `curbnet.truth`), and
-synthetic sequences of seeds the CNN never trained on (exact truth and curb lines)."""
+synthetic sequences of seeds the CNN never trained on (exact truth and curb lines).
+
+A dataset's sequences are frame sources: picklable callables yielding (Scan, truth) pairs, so an
+evaluation task can load them wherever it runs (curbnet.evaluate.run; curbnet.fleet).
+"""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CurbnetInputError
 from ..io import data_root
 from .config import EvaluateConfig
 
+
+@dataclass(frozen=True)
+class RecordedFrames:
+    """The frames of a sequence folder (PandaSet devkit or organized) with their truth: the
+    simulator's truth/ if the folder has one, else `curb_truth` of the labels within max_range."""
+
+    path: str
+    keep: tuple[int, ...] | None    # indices of the frames scored; None: all
+    max_range: float                # m, the curb truth's range (labels only)
+
+    def __call__(self):
+        from ..io import load_sequence
+        seq = load_sequence(self.path)
+        idx = range(len(seq)) if self.keep is None else self.keep
+        if (Path(self.path) / "truth").is_dir():
+            from ..sim import read_truth
+            for i in idx:
+                scan = seq[i]
+                yield scan, read_truth(self.path, scan.name)
+        else:
+            from ..truth import CurbTruthRule, curb_truth
+            rule = CurbTruthRule(max_range_m=self.max_range)
+            for i in idx:
+                scan = seq[i]
+                yield scan, curb_truth(scan, rule=rule)
+
+
+@dataclass(frozen=True)
+class SimulatedFrames:
+    """A synthetic sequence rendered in memory (`curbnet.sim.simulate`) as it is read."""
+
+    scenario: str
+    frames: int
+    seed: int
+
+    def __call__(self):
+        from .. import sim
+        yield from sim.simulate(self.scenario, self.frames, self.seed)
+
+    def cache_name(self) -> str:
+        """Its folder name in a cache of rendered sequences (the simulator's code is part of it)."""
+        from ..sim import source_key
+        return f"{self.scenario}_seed{self.seed}_{self.frames}f_{source_key()}"
+
+
 def datasets(cfg: EvaluateConfig) -> list[dict]:
-    """The data to score: dicts with name, sequences (list of frame iterables factories), frames, lines."""
+    """The data to score: dicts with name, sequences (list of (name, frame source)), frames, lines."""
     out = []
     root = Path(cfg.data) if cfg.data else data_root()
     if cfg.data != "synthetic":
@@ -19,8 +69,7 @@ def datasets(cfg: EvaluateConfig) -> list[dict]:
         elif cfg.data:
             raise CurbnetInputError(root, "no sequence here (expected lidar/, or pandaset/002/lidar/ under it)")
     if cfg.synthetic or cfg.data == "synthetic":
-        from .. import sim
-        seqs = [(f"{s} seed {cfg.sim_seed + i}", (lambda s=s, i=i: sim.simulate(s, cfg.sim_frames, cfg.sim_seed + i)))
+        seqs = [(f"{s} seed {cfg.sim_seed + i}", SimulatedFrames(s, cfg.sim_frames, cfg.sim_seed + i))
                 for i, s in enumerate(cfg.sim_scenarios)]
         out.append({"name": "synthetic", "sequences": seqs, "frames": cfg.sim_frames * len(seqs), "lines": True,
                     "describe": f"synthetic: {', '.join(cfg.sim_scenarios)} x {cfg.sim_frames} frames, "
@@ -31,7 +80,6 @@ def datasets(cfg: EvaluateConfig) -> list[dict]:
 def _real_dataset(seq_dir: Path, cfg: EvaluateConfig) -> dict:
     from ..io import load_sequence
     from ..config import parse_frames
-    from ..truth import CurbTruthRule, curb_truth
     seq = load_sequence(seq_dir)
     names = list(seq.names) if hasattr(seq, "names") else [str(i) for i in range(len(seq))]
     sim_truth = (seq_dir / "truth").is_dir()
@@ -39,18 +87,7 @@ def _real_dataset(seq_dir: Path, cfg: EvaluateConfig) -> dict:
     if cfg.split == "test" and not sim_truth:
         keep = set(parse_frames(cfg.test_frames))
         idx = [i for i in idx if names[i].isdigit() and int(names[i]) in keep]
-    if sim_truth:
-        from ..sim import read_truth
-
-        def frames():
-            for i in idx:
-                scan = seq[i]
-                yield scan, read_truth(seq_dir, scan.name)
-    else:
-        def frames():
-            for i in idx:
-                scan = seq[i]
-                yield scan, curb_truth(scan, rule=CurbTruthRule(max_range_m=cfg.max_range))
     label = "PandaSet 002" if seq_dir.parts[-2:] == ("pandaset", "002") else str(seq_dir)
+    frames = RecordedFrames(str(seq_dir), tuple(idx), cfg.max_range)
     return {"name": label, "sequences": [(label, frames)], "frames": len(idx), "lines": sim_truth,
             "describe": f"{label}: {len(idx)} frames" + (f" ({cfg.test_frames}, the CNN's test split)" if cfg.split == "test" and not sim_truth else "")}

@@ -9,8 +9,8 @@ import numpy as np
 from ..io.atomic import atomic_path
 from ..metrics import DRIFT_X, curve_xy
 
-def figure_frame(scan, truth, curb_truth, frame_out: dict) -> dict:
-    """What the figures need of one frame of the first sequence (kept small)."""
+def figure_out(frame_out: dict) -> dict:
+    """What the figures need of one frame's results (hybrid and seed; kept small)."""
     keep = {}
     for m in ("hybrid", "seed"):
         if m in frame_out:
@@ -19,7 +19,12 @@ def figure_frame(scan, truth, curb_truth, frame_out: dict) -> dict:
                        "left": np.asarray(r.left, float), "right": np.asarray(r.right, float),
                        "left_tracked": np.asarray(getattr(r, "left_tracked", np.full(3, np.nan)), float),
                        "right_tracked": np.asarray(getattr(r, "right_tracked", np.full(3, np.nan)), float)}
-    return {"scan": scan, "truth": truth, "curb_truth": curb_truth, "out": keep}
+    return keep
+
+
+def figure_frame(scan, truth, curb_truth, out: dict) -> dict:
+    """One frame of the first sequence for the figures: the scan, its truth and `figure_out`'s results."""
+    return {"scan": scan, "truth": truth, "curb_truth": curb_truth, "out": out}
 
 
 def _plt():

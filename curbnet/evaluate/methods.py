@@ -50,34 +50,56 @@ class SharedPredictor:
         return self.out
 
 
-def build_methods(cfg: EvaluateConfig) -> tuple[dict, dict[str, str], SharedPredictor | None]:
-    """Detectors by method key, the status of those that cannot run, and the shared CNN (or None)."""
-    det_cfg = config_mod.load(DetectorConfig, cfg.detector_config or None)
+# Methods run in lockstep within one evaluation task (curbnet.evaluate.run): the CNN rows share one
+# forward per scan; the geometric ones are cheap beside loading the scans, so they share the loading;
+# each learned 3-D net is heavy enough to be a task of its own.
+GROUPS = (CNN_METHODS, ("seed", "zhang2018", "wang2021", "sun2019")) + tuple((m,) for m in VOXEL3D)
+
+
+def method_status(cfg: EvaluateConfig) -> dict[str, str]:
+    """Why a configured method cannot run (its weights are missing), by method key; nothing is loaded."""
     status: dict[str, str] = {}
-    shared = None
-    wanted = [m for m in cfg.methods if m != "hybrid_no_tracking"]   # derived from the hybrid's run
-    if any(m in CNN_METHODS for m in wanted):
+    if any(m in CNN_METHODS for m in cfg.methods):
         from ..model.predict import DEFAULT_CHECKPOINT
         ckpt = Path(cfg.checkpoint) if cfg.checkpoint else DEFAULT_CHECKPOINT
         if not ckpt.is_file():
             status.update({m: "no checkpoint" for m in cfg.methods if m in CNN_METHODS + ("hybrid_no_tracking",)})
-        else:
-            import torch
-            from ..model.predict import LabelPredictor
-            torch.set_num_threads(cfg.threads)
-            shared = SharedPredictor(LabelPredictor.from_checkpoint(ckpt))
     for m in VOXEL3D:
-        if m in wanted and not (WEIGHTS_DIR / f"{m}.pt").is_file():
+        if m in cfg.methods and not (WEIGHTS_DIR / f"{m}.pt").is_file():
             status[m] = "no checkpoint"
+    return status
+
+
+def runnable(cfg: EvaluateConfig, status: dict[str, str]) -> list[str]:
+    """The detectors to run, in the configured order (hybrid_no_tracking is scored from the hybrid's run)."""
+    return [m for m in cfg.methods if m != "hybrid_no_tracking" and m not in status]
+
+
+def method_groups(methods: list[str]) -> list[tuple[str, ...]]:
+    """`methods` split into GROUPS (in GROUPS order), each group one task per sequence; empty ones dropped."""
+    groups = [tuple(m for m in g if m in methods) for g in GROUPS]
+    return [g for g in groups if g]
+
+
+def build_methods(cfg: EvaluateConfig, methods: list[str] | tuple[str, ...], threads: int | None = None
+                  ) -> tuple[dict, SharedPredictor | None]:
+    """Detectors by method key for `methods` (all runnable: see method_status), and the CNN they
+    share (or None); `threads` torch CPU threads (default cfg.threads)."""
+    det_cfg = config_mod.load(DetectorConfig, cfg.detector_config or None)
+    threads = cfg.threads if threads is None else threads
+    shared = None
+    if any(m in CNN_METHODS for m in methods):
+        import torch
+        from ..model.predict import DEFAULT_CHECKPOINT, LabelPredictor
+        torch.set_num_threads(threads)
+        shared = SharedPredictor(LabelPredictor.from_checkpoint(Path(cfg.checkpoint) if cfg.checkpoint else DEFAULT_CHECKPOINT))
     dets = {}
-    for m in wanted:
-        if m in status:
-            continue
+    for m in methods:
         if m in VOXEL3D:
             from ..baselines.cylinder3d import Cylinder3dDetector
             from ..baselines.unet3d import Unet3dDetector, Voxel3DConfig
             det_cls = Unet3dDetector if m == "unet3d" else Cylinder3dDetector
-            dets[m] = det_cls(WEIGHTS_DIR / f"{m}.pt", Voxel3DConfig(threads=cfg.threads))
+            dets[m] = det_cls(WEIGHTS_DIR / f"{m}.pt", Voxel3DConfig(threads=threads))
         elif m == "seed":
             dets[m] = SeedDetector(det_cfg)
         elif m == "zhang2018":
@@ -92,4 +114,4 @@ def build_methods(cfg: EvaluateConfig) -> tuple[dict, dict[str, str], SharedPred
             from ..hybrid import HybridDetector
             c = replace(det_cfg, queue_frames=1) if m == "hybrid_no_queue" else det_cfg
             dets[m] = HybridDetector(c, predictor=shared, use_score=m != "hybrid_no_score")
-    return dets, status, shared
+    return dets, shared

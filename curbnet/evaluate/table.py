@@ -19,6 +19,18 @@ class Tally:
         self.jitter = {(s, k): [] for s in ("left", "right") for k in ("fit", "tracked")}   # lists of (X,) m
         self.prev = None                                                                    # (pose, curves) of the previous frame
 
+    def merge(self, other: "Tally") -> None:
+        """Append `other` (the next sequence's tally): the same numbers as one tally over both."""
+        b, o = self.board, other.board
+        b.counts += o.counts
+        b.pred_near += o.pred_near
+        b.truth_near += o.truth_near
+        b.frames += o.frames
+        self.timings += other.timings
+        for mine, theirs in ((self.drift, other.drift), (self.tangent, other.tangent), (self.jitter, other.jitter)):
+            for k, v in theirs.items():
+                mine[k] += v
+
     def curves(self, r, tracking: bool) -> dict:
         nan = np.full(3, np.nan)
         out = {}

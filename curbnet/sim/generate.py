@@ -2,6 +2,7 @@
 labels and truth, in memory (`simulate`) or as an organized folder (`write_sequence`)."""
 from __future__ import annotations
 
+import hashlib
 import zlib
 from pathlib import Path
 from typing import Iterator
@@ -120,3 +121,12 @@ def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, p
             meta.append((scan.name, scan.timestamp, scan.pose))
         write_poses(tmp, meta)
     return out_dir
+
+
+def source_key() -> str:
+    """10 hex digits of the simulator's source files: part of every cache key of rendered scans, so
+    a changed simulator never serves old scans."""
+    h = hashlib.sha1()
+    for f in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(f.read_bytes())
+    return h.hexdigest()[:10]

@@ -44,7 +44,7 @@ class DataConfig:
     sim_intensity_match: bool = False     # map synthetic intensities per class onto the real training
                                           # frames' distribution (data.match_intensity)
     samples_per_epoch: int = 400
-    batch_size: int = 8
+    batch_size: int = 8                   # per process: with DDP on N devices a step sees N x batch_size
     cache_dir: str = "runs/cache"         # converted PandaSet frames (.npz); "" = memory only
 
     def check(self) -> None:
@@ -84,17 +84,19 @@ class TrainerConfig:
     max_epochs: int = 30
     max_minutes: float = 17.0         # wall-clock stop (Lightning max_time)
     accelerator: str = "cpu"
-    devices: int | str = 1            # Lightning devices / strategy / num_nodes: set e.g. devices 4,
-    strategy: str = "auto"            # strategy "ddp", num_nodes 2 for a cluster (not tested here)
-    num_nodes: int = 1
-    threads: int = 2                  # torch CPU threads per process
+    devices: int | str = 1            # Lightning devices / strategy / num_nodes: devices 2, strategy "ddp" is
+    strategy: str = "auto"            # DDP on the CPU (gloo; tests/model/test_ddp.py); num_nodes > 1 for a
+    num_nodes: int = 1                # cluster (not tested here)
+    threads: int = 2                  # torch CPU threads per process (DDP: cores / processes)
     precision: str = "32-true"
+    accumulate_grad_batches: int = 1  # batches per optimizer step: N on one process = DDP on N processes
     deterministic: bool = True
     fast_dev_run: int = 0             # >0: run that many batches of train and val, no checkpoints
     log_every_n_steps: int = 10
 
     def check(self) -> None:
         require(self.max_epochs > 0 and self.max_minutes > 0, "trainer", "max_epochs and max_minutes must be positive")
+        require(self.accumulate_grad_batches >= 1, "trainer", "accumulate_grad_batches must be >= 1")
 
 
 @dataclass

@@ -87,12 +87,7 @@ def load_sim(scenarios: tuple[str, ...], sequences: int, frames: int, stride: in
     seeds; every `stride`-th frame is kept, so the samples are not near-duplicates.
     """
     from ... import sim
-    key = ""
-    if cache_dir:
-        h = hashlib.sha1()
-        for f in sorted(Path(sim.__file__).parent.glob("*.py")):
-            h.update(f.read_bytes())
-        key = h.hexdigest()[:10]
+    key = sim.source_key() if cache_dir else ""
     out = []
     for i, name in enumerate(scenarios):
         for q in range(sequences):

@@ -9,7 +9,7 @@ import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 
 from ... import config as cfgmod
 from ...errors import CurbnetInputError
@@ -61,8 +61,36 @@ class FrameSet(Dataset):
         return to_batch(self.samples[i], self.stats)
 
 
+class StepShardSampler(Sampler):
+    """DDP sharding by optimizer step: in step k process r of N takes the b samples from
+    (k N + r) b on (b = its batch size; the last step wraps around to the epoch's first samples).
+
+    So N processes see in one step exactly the micro-batches that one process accumulating N
+    batches of b sees (trainer.accumulate_grad_batches = N), in the same groups: BatchNorm's batch
+    statistics and the loss normalization are then the same, and so is the update (the DDP test).
+    """
+
+    def __init__(self, n: int, world: int, rank: int, batch: int):
+        self.n, self.world, self.rank, self.batch = n, world, rank, batch
+        self.steps = -(-n // (world * batch))      # every process gets the same number of batches
+
+    def __len__(self) -> int:
+        return self.steps * self.batch
+
+    def __iter__(self):
+        for k in range(self.steps):
+            first = (k * self.world + self.rank) * self.batch
+            yield from ((first + j) % self.n for j in range(self.batch))
+
+
 class RangeNetData(L.LightningDataModule):
-    """Loads (once per process) and serves the training and validation samples."""
+    """Loads (once per process) and serves the training and validation samples.
+
+    With DDP (world size N > 1) the training samples are sharded by StepShardSampler (the global
+    batch is N x data.batch_size) and process r validates frames r, r + N, ... (each frame once;
+    RangeNetModule gathers the metrics); with fewer validation frames than processes every process
+    validates all of them.
+    """
 
     def __init__(self, cfg, samples=None):
         super().__init__()
@@ -96,11 +124,28 @@ class RangeNetData(L.LightningDataModule):
         self.class_freq = class_frequencies(train_pool)
         self.train_set = TrainSet(self.real, self.sim, cfg, self.stats)
 
+    def _world(self) -> tuple[int, int]:
+        """(world size, global rank) of the trainer this module serves (1, 0 before it is attached)."""
+        t = self.trainer
+        return (t.world_size, t.global_rank) if t is not None else (1, 0)
+
+    @property
+    def val_sharded(self) -> bool:
+        world, _ = self._world()
+        return world > 1 and len(self.val) >= world
+
     def train_dataloader(self):
-        return DataLoader(self.train_set, batch_size=self.cfg.data.batch_size, shuffle=False, num_workers=0)
+        world, rank = self._world()
+        b = self.cfg.data.batch_size
+        sampler = StepShardSampler(len(self.train_set), world, rank, b) if world > 1 else None
+        return DataLoader(self.train_set, batch_size=self.cfg.data.batch_size, shuffle=False, sampler=sampler, num_workers=0)
 
     def val_dataloader(self):
-        return DataLoader(FrameSet(self.val, self.stats), batch_size=1, num_workers=0)
+        world, rank = self._world()
+        frames = FrameSet(self.val, self.stats)
+        if self.val_sharded:
+            frames = Subset(frames, range(rank, len(self.val), world))
+        return DataLoader(frames, batch_size=1, num_workers=0)
 
 
 def class_weights(freq: np.ndarray, power: float, cap: float) -> np.ndarray:
@@ -133,15 +178,18 @@ class RangeNetModule(L.LightningModule):
             cl = (alpha * (1 - pt) ** lc["focal_gamma"] * bce).mean()
         return ce, cl
 
-    def on_fit_start(self):
-        self.net.to(memory_format=torch.channels_last)  # about 30 % faster convolutions on CPU
+    def configure_model(self):
+        # about 30 % faster convolutions on CPU; here, before DDP wraps the module, so that its
+        # gradient buckets are laid out like the gradients
+        self.net.to(memory_format=torch.channels_last)
 
     def training_step(self, batch, _):
         x, y, curb = batch
         x = x.contiguous(memory_format=torch.channels_last)
         ce, cl = self.losses(self.net(x), y, curb)
         loss = ce + self.hparams.loss["curb_weight"] * cl
-        self.log_dict({"train/loss": loss, "train/ce": ce, "train/curb": cl}, prog_bar=True, on_step=True, on_epoch=True)
+        self.log_dict({"train/loss": loss, "train/ce": ce, "train/curb": cl}, prog_bar=True, on_step=True, on_epoch=True,
+                      sync_dist=True)   # DDP: the mean over the processes' half batches
         return loss
 
     def on_train_epoch_start(self):
@@ -156,18 +204,20 @@ class RangeNetModule(L.LightningModule):
         x, y, curb = batch
         logits = self.net(x)
         ce, cl = self.losses(logits, y, curb)
-        self.log("val/loss", ce + self.hparams.loss["curb_weight"] * cl, batch_size=1)
+        self.log("val/loss", ce + self.hparams.loss["curb_weight"] * cl, batch_size=1, sync_dist=True)
         valid = (y[0] != IGNORE).numpy()
         labels = (logits[0, :-1].argmax(0) + 1).numpy().astype(np.uint8)
         self.metrics.add((y[0] + 1).clamp(min=0).numpy().astype(np.uint8), labels, curb[0].numpy() > 0.5,
                          torch.sigmoid(logits[0, -1]).numpy(), valid)
 
     def on_validation_epoch_end(self):
-        r = self.metrics.result()
+        dm = self.trainer.datamodule
+        metrics = gather_metrics(self.metrics, self.trainer.world_size) if dm is not None and dm.val_sharded else self.metrics
+        r = metrics.result()
         ap = 0.0 if np.isnan(r["curb_ap"]) else r["curb_ap"]
-        # the score that picks the best epoch: classes and curbs count alike
+        # the score that picks the best epoch: classes and curbs count alike (the same on every process)
         self.log_dict({"val/miou": r["miou"], "val/curb_ap": ap, "val/curb_f1": r["curb_f1"],
-                       "val/score": 0.5 * (r["miou"] + ap)}, prog_bar=True)
+                       "val/score": 0.5 * (r["miou"] + ap)}, prog_bar=True, sync_dist=True)
 
     def configure_optimizers(self):
         o = self.hparams.optim
@@ -182,6 +232,22 @@ class RangeNetModule(L.LightningModule):
             return 0.5 * (1 + np.cos(np.pi * min((step - warm) / max(total - warm, 1), 1.0)))
         sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+
+
+def gather_metrics(mine: CnnMetrics, world: int) -> CnnMetrics:
+    """Every process's CnnMetrics of its validation frames (r, r + N, ...) joined in frame order:
+    the metrics one process would have of all the frames."""
+    parts: list = [None] * world
+    torch.distributed.all_gather_object(parts, mine)
+    out = CnnMetrics()
+    out.conf = sum(p.conf for p in parts)
+    n = sum(p.frames for p in parts)
+    for i in range(n):                        # frame i was validated by process i % N, as its (i // N)-th
+        p = parts[i % world]
+        out.scores.append(p.scores[i // world])
+        out.truths.append(p.truths[i // world])
+    out.frames = n
+    return out
 
 
 def _export(ckpt_path: str, dest: Path, cfg, stats: NormStats, metrics: dict) -> Path:
@@ -213,9 +279,11 @@ def fit(cfg, samples=None) -> Path:
     trainer = L.Trainer(
         accelerator=t.accelerator, devices=t.devices, strategy=t.strategy, num_nodes=t.num_nodes,
         precision=t.precision, max_epochs=t.max_epochs, max_time={"minutes": t.max_minutes},
+        accumulate_grad_batches=t.accumulate_grad_batches,
         deterministic=t.deterministic, fast_dev_run=t.fast_dev_run or False,
         log_every_n_steps=t.log_every_n_steps, logger=CSVLogger(run, name="logs"),
         callbacks=[ckpt_cb, TQDMProgressBar(refresh_rate=5)], enable_model_summary=False,
+        use_distributed_sampler=False,   # RangeNetData shards itself (each validation frame once)
         default_root_dir=run)
     resume = None
     if cfg.resume:
@@ -225,6 +293,8 @@ def fit(cfg, samples=None) -> Path:
     # a resume checkpoint is a run's own Lightning .ckpt (callback state needs pickle): trusted input;
     # the shipped curbnet checkpoints, by contrast, load with weights_only=True
     trainer.fit(module, datamodule=dm, ckpt_path=resume, weights_only=False if resume else None)
+    if not trainer.is_global_zero:    # DDP: process 0 writes the checkpoints
+        return run / "best.pt"
     if t.fast_dev_run:  # no checkpoints are written: export the weights in memory
         dest = run / "best.pt"
         return save_checkpoint(dest, module.net, cfg.model, dm.stats, cfgmod.to_dict(cfg), {"fast_dev_run": True})
