@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 TORCH_PIN := torch==2.13.0
 PINS := numpy==2.4.6 scipy==1.17.1 pandas==3.1.2 pillow==13.0.0 matplotlib==3.11.2 \
         pyyaml==6.0.4 tqdm==4.70.1 pypcd4==1.5.1 filterpy==2.0.0 open3d-cpu==0.20.0 \
-        lightning==2.6.6 pytest==9.2.0
+        lightning==2.6.6 dask==2026.8.0 distributed==2026.8.0 pytest==9.2.0
 DEMO_OUT ?= runs/demo
 
 .PHONY: demo test test-all venv clean syslibs

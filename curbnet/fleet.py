@@ -78,13 +78,25 @@ def describe_executor(workers: int = 0, scheduler: str | None = None) -> str:
     return f"dask {scheduler}" if scheduler else (f"processes x{workers}" if workers > 0 else "serial")
 
 
-@contextlib.contextmanager
-def make_executor(workers: int = 0, scheduler: str | None = None) -> Iterator[Executor]:
-    """A `concurrent.futures.Executor`: serial (workers 0), a pool of `workers` spawned processes,
-    or the executor of the Dask cluster at `scheduler` (e.g. tcp://10.0.0.5:8786).
+def _pool_context(preload: Sequence[str]):
+    """Worker processes forked from a fork server that has imported `preload` once (curbnet's
+    detector stack takes seconds to import, per worker); spawned where there is no fork server.
+    Never plain fork: a forked child of a process that ran torch / OpenMP can hang."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(preload))
+    return ctx
 
-    Dask workers start with OMP_NUM_THREADS=1 and friends (the nanny's default environment); the
-    tasks set torch to one thread themselves.
+
+@contextlib.contextmanager
+def make_executor(workers: int = 0, scheduler: str | None = None, preload: Sequence[str] = ()) -> Iterator[Executor]:
+    """A `concurrent.futures.Executor`: serial (workers 0), a pool of `workers` processes, or the
+    executor of the Dask cluster at `scheduler` (e.g. tcp://10.0.0.5:8786).
+
+    `preload`: modules the pool's fork server imports once for all its workers. Dask workers start
+    with OMP_NUM_THREADS=1 and friends (the nanny's default environment); the tasks set torch to
+    one thread themselves.
     """
     if workers < 0:
         raise CurbnetInputError("--workers", f"must be >= 0, got {workers}")
@@ -106,10 +118,8 @@ def make_executor(workers: int = 0, scheduler: str | None = None) -> Iterator[Ex
         finally:
             client.close()
     elif workers > 0:
-        # spawn, not fork: a forked child of a process that loaded torch / OpenMP can hang
-        with _one_thread_env():
-            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_one_thread_worker)
+        with _one_thread_env():   # the fork server and the workers start with one thread each
+            pool = ProcessPoolExecutor(workers, mp_context=_pool_context(preload), initializer=_one_thread_worker)
             try:
                 yield pool
             finally:
@@ -246,7 +256,8 @@ def detect_many(paths: Sequence[str | Path], out: Path, labels: str, config, che
     t0 = time.perf_counter()
     done: dict[str, dict] = {}
     if todo:
-        with make_executor(workers, scheduler) as ex:
+        preload = ["curbnet.runner", "curbnet.detector"] + (["curbnet.hybrid"] if labels == "model" else [])
+        with make_executor(workers, scheduler, preload) as ex:
             recs = run_tasks(ex, detect_task, todo, lambda t, exc: _record(t, "failed", error=error_line(exc)),
                              progress="detect sequences" if progress else "")
         done = {r["name"]: r for r in recs}

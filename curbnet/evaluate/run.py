@@ -116,7 +116,7 @@ def run(cfg: EvaluateConfig, workers: int = 0, scheduler: str | None = None) -> 
     dss = datasets(cfg)
     results: dict = {"datasets": {}, "status": status, "config": config_mod.to_dict(cfg)}
     threads = cfg.threads if not (workers or scheduler) else 1    # one core per task in a pool
-    with make_executor(workers, scheduler) as ex:
+    with make_executor(workers, scheduler, ["curbnet.evaluate.run", "curbnet.evaluate.methods", "curbnet.hybrid"]) as ex:
         _render(ex, cfg, dss)
         tasks = [EvalTask(cfg, ds["name"], seq_name, frames, ds["lines"], g, j == 0 and cfg.report, threads)
                  for ds in dss for j, (seq_name, frames) in enumerate(ds["sequences"]) for g in groups]
