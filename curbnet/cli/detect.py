@@ -7,6 +7,7 @@ from pathlib import Path
 
 from .. import config as config_mod
 from ..detector import DetectorConfig
+from ..errors import CurbnetInputError
 from ..fleet import complete, detect_many, is_sequence
 from ..io import load_sequence
 from ..runner import detect_sequence, make_detector
@@ -35,6 +36,8 @@ def add_parser(sub) -> None:
                    help="run the sequences on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (see README)")
     p.add_argument("--resume", action="store_true",
                    help="skip sequences whose outputs are complete (summary.json of the same labels and config)")
+    p.add_argument("--mcap", type=Path, default=None, metavar="FILE",
+                   help="also log the run (one sequence) to an MCAP file in Foxglove's schemas (scan with curb flags, curves, pose)")
     p.set_defaults(func=run)
 
 
@@ -42,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = config_mod.load(DetectorConfig, args.config)
     if len(args.data) == 1 and is_sequence(args.data[0]):
         return _one(args, cfg)
+    if args.mcap is not None:
+        raise CurbnetInputError("--mcap", "logs one sequence; give one sequence folder, not many")
     res = detect_many(args.data, args.out, args.labels, cfg, args.checkpoint, args.threads, not args.no_map,
                       args.workers, args.scheduler, args.resume)
     for r in res["sequences"]:
@@ -60,7 +65,16 @@ def _one(args: argparse.Namespace, cfg: DetectorConfig) -> int:
         return 0
     seq = load_sequence(args.data[0])
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
-    summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data[0]), not args.no_map)
+    sinks = []
+    if args.mcap is not None:
+        from ..stream.mcap_log import McapSink
+        sinks.append(McapSink(args.mcap))
+    try:
+        summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data[0]), not args.no_map, sinks=sinks)
+    except BaseException:
+        for s in sinks:
+            s.abort()
+        raise
     med = summary["median_ms"]
     print(f"{summary['frames']} frames -> {args.out} (median {med['geometric']:.1f} ms geometric, "
           f"{med.get('registration', float('nan')):.1f} ms registration"
