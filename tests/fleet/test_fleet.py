@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from conftest import output_digests
+from fleet_data import fleet_seqs, output_digests  # noqa: F401  (fleet_seqs: a fixture)
 from curbnet.cli import main
 from curbnet.errors import CurbnetInputError
 from curbnet.fleet import SerialExecutor, complete, error_line, find_sequences, run_tasks
