@@ -218,10 +218,12 @@ def complete(out: Path, labels: str, config) -> bool:
             and ("map" not in s or (Path(out) / "map.png").is_file()))
 
 
-def _record(task: DetectTask, status: str, seconds: float = 0.0, summary: dict | None = None, error: str | None = None) -> dict:
+def _record(task: DetectTask, status: str, seconds: float = 0.0, summary: dict | None = None, error: str | None = None,
+            cpu: float = 0.0) -> dict:
     summary = summary or {}
     med, frames = summary.get("median_ms", {}), summary.get("frames", 0)
     return {"name": task.name, "data": task.data, "status": status, "frames": frames, "seconds": round(seconds, 3),
+            "cpu_seconds": round(cpu, 3),      # this task's process CPU time: its share of the cores
             "ms_per_frame": round(1e3 * seconds / frames, 1) if frames else None,   # wall, loading included
             "median_ms": {k: med[k] for k in ("geometric", "total") if k in med}, "error": error}
 
@@ -231,7 +233,7 @@ def detect_task(task: DetectTask) -> dict:
     for bad input: a failure is its record's one-line error."""
     from .io import load_sequence
     from .runner import detect_sequence, make_detector
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         seq = load_sequence(task.data)
         det = make_detector(task.labels, task.config, Path(task.checkpoint) if task.checkpoint else None, task.threads)
@@ -239,8 +241,8 @@ def detect_task(task: DetectTask) -> dict:
             summary = detect_sequence(seq, det, tmp, task.labels, task.config, task.data, task.with_map, progress=False)
     except Exception as exc:   # noqa: BLE001 -- a bad sequence fails alone
         log.debug("sequence %s failed", task.name, exc_info=True)
-        return _record(task, "failed", time.perf_counter() - t0, error=error_line(exc))
-    return _record(task, "ok", time.perf_counter() - t0, summary)
+        return _record(task, "failed", time.perf_counter() - t0, error=error_line(exc), cpu=time.process_time() - c0)
+    return _record(task, "ok", time.perf_counter() - t0, summary, cpu=time.process_time() - c0)
 
 
 def detect_many(paths: Sequence[str | Path], out: Path, labels: str, config, checkpoint: Path | None = None,
@@ -295,11 +297,14 @@ def bench(root: Path, sequences: int = 4, frames: int = 20, workers: int = 2, la
                 res[key].append(time.perf_counter() - t0)
             if run["failed"]:
                 raise RuntimeError(f"benchmark run failed: {run['sequences']}")
+            res.setdefault(key.replace("_s", "_task_cpu_s"), []).append(round(sum(r["cpu_seconds"] for r in run["sequences"]), 2))
     import statistics
     s, p = statistics.median(res["serial_s"]), statistics.median(res[f"workers{workers}_s"])
     res["speedup"] = s / p
     print(f"fleet bench: {sequences} simulated sequences x {frames} frames, --labels {labels}, {os.cpu_count()} CPUs: "
-          f"serial {s:.1f} s, --workers {workers} {p:.1f} s, speed-up {s / p:.2f}x (median of {repeats})")
+          f"serial {s:.1f} s, --workers {workers} {p:.1f} s, speed-up {s / p:.2f}x (median of {repeats}); task CPU "
+          f"{statistics.median(res['serial_task_cpu_s']):.1f} s serial, {statistics.median(res[f'workers{workers}_task_cpu_s']):.1f} s "
+          f"in the pool; load average {os.getloadavg()[0]:.1f} (other processes share the cores if above ~{workers})")
     return res
 
 
