@@ -102,6 +102,22 @@ def laser_offsets_deg(delta_deg: np.ndarray, row: np.ndarray, ok: np.ndarray, he
     return offset
 
 
+def nearest_per_cell(cell: np.ndarray, rng: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which point each occupied cell keeps: the nearest return, ties by input order.
+
+    cell : (N,) int64 flat cell of each point; rng : (N,) metres; ok : (N,) bool, points to place.
+    Returns winners (M,) int64 point indices, one per occupied cell in cell order, and counts (M,)
+    int64 points that fell into each of those cells.
+    """
+    idx = np.flatnonzero(ok)
+    order = idx[np.lexsort((rng[idx], cell[idx]))]                             # by cell, then range (stable)
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = cell[order][1:] != cell[order][:-1]
+    winners = order[first]                                                     # (M,) point indices
+    counts = np.diff(np.flatnonzero(np.append(first, True)))                   # (M,) points per cell
+    return winners, counts
+
+
 def organize_sweep(world_xyz: np.ndarray, t: np.ndarray, intensity: np.ndarray,
                    poses: PoseTrack, frame_time: float,
                    height: int = pandar64.H, width: int = pandar64.W) -> Organized:
@@ -144,13 +160,7 @@ def organize_sweep(world_xyz: np.ndarray, t: np.ndarray, intensity: np.ndarray,
     local = (np.where(finite[:, None], world_xyz, 0) - p0[0]) @ R0[0]          # (N, 3) sensor frame
     rng = np.linalg.norm(local, axis=1)                                        # (N,) metres
 
-    # Collisions: the nearest return wins, ties by input order (lexsort is stable).
-    idx = np.flatnonzero(finite)
-    order = idx[np.lexsort((rng[idx], cell[idx]))]                             # by cell, then range
-    first = np.ones(order.size, dtype=bool)
-    first[1:] = cell[order][1:] != cell[order][:-1]
-    winners = order[first]                                                     # (M,) point indices
-    counts = np.diff(np.flatnonzero(np.append(first, True)))                   # (M,) points per cell
+    winners, counts = nearest_per_cell(cell, rng, finite)                      # (M,) each
 
     valid = np.zeros(height * width, dtype=bool)                               # (H*W,)
     valid[cell[winners]] = True

@@ -22,7 +22,7 @@ class Scan:
     """
 
     xyz: np.ndarray                  # (H, W, 3) float32 metres, sensor frame; 0 where no return
-    intensity: np.ndarray            # (H, W) float32, sensor units (PandaSet: 0..255)
+    intensity: np.ndarray            # (H, W) float32, canonical reflectivity 0..1 (curbnet.sensors.profile)
     valid: np.ndarray                # (H, W) bool, a return in this cell
     labels: np.ndarray | None = None  # (H, W) uint8 curbnet class ids 1..13, 0 where no return
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))  # (4, 4) float64 sensor -> world
@@ -31,6 +31,7 @@ class Scan:
     point_has_cell: np.ndarray | None = None  # (N,) bool, the input point was placed in a cell
     name: str = ""                   # frame stem, e.g. "00"
     source: str = ""                 # file the scan was read from, for error messages
+    sensor: str = ""                 # sensor profile name (curbnet.sensors), "" when not known
 
     def __post_init__(self) -> None:
         # Row-major memory for every per-cell array: the stages' whole-array passes (and the CNN's
@@ -94,4 +95,4 @@ class Scan:
     def with_labels(self, labels: np.ndarray | None) -> "Scan":
         """A copy sharing arrays, with other labels (for example a network's predictions)."""
         return Scan(self.xyz, self.intensity, self.valid, labels, self.pose, self.timestamp,
-                    self.point_cell, self.point_has_cell, self.name, self.source)
+                    self.point_cell, self.point_has_cell, self.name, self.source, self.sensor)

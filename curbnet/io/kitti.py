@@ -1,98 +1,295 @@
-"""SemanticKITTI / KITTI scans: .bin (float32 x y z remission) and .label (uint32, class in the low 16 bits).
+"""SemanticKITTI / KITTI scans and sequences (Velodyne HDL-64E).
 
-The HDL-64E stores points ring after ring, each ring sweeping once around; the rings are recovered
-from scan order: a new ring starts where the azimuth wraps past forward (from just below 0 deg back
-up, as the head turns clockwise). Rows are then sorted highest beam first by each ring's mean
-elevation, and columns are azimuth bins as for the Pandar64.
+Layouts (either):
+
+    DIR/velodyne/NNNNNN.bin   DIR/labels/NNNNNN.label   DIR/times.txt  DIR/calib.txt  DIR/poses.txt
+    DIR/NNNNNN.bin            DIR/NNNNNN.label          (a loose folder; the text files if present)
+
+- .bin: float32 x y z remission per point, sensor frame (x forward, y left, z up), in scan order:
+  ring after ring, each sweeping once around from forward. Remission is 0..1, curbnet's canonical
+  reflectivity as it is.
+- .label: uint32 per point, the SemanticKITTI class in the low 16 bits (instance in the high 16);
+  mapped to curbnet's 13 classes (curbnet.classes). Optional.
+- times.txt: one time in seconds per frame (line k: frame k). Without it frames are taken 0.1 s
+  apart (10 Hz), and the sequence says so once in the log.
+- calib.txt: `KEY: numbers` lines; `Tr:` holds the 3x4 velodyne -> camera-0 transform.
+- poses.txt: per frame a 3x4 camera-0 pose (camera -> world of the first camera, row-major).
+  The lidar's pose is T_world_velo = Tr^-1 P Tr: the world is then the first scan's lidar frame,
+  z up. poses.txt without calib.txt is refused (camera poses cannot be turned into lidar poses).
+
+Frames are matched to lines by their number (000042.bin -> line 42) when every name is a number,
+else by position. Scans are organized by ring (scan order) and by order within the ring
+(curbnet.io.points) into the HDL-64E profile's 64 x 2240 cells.
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
+from typing import Iterable, Iterator
 
 import numpy as np
 
-from .. import pandar64
-from ..classes import SEMANTICKITTI_LUT
+from ..classes import NAMES, SEMANTICKITTI_LUT, UNLABELLED
 from ..errors import CurbnetInputError
 from ..scan import Scan
+from ..sensors import SensorProfile, load_profile
+from .atomic import atomic_path
+from .points import organize_points, recover_rings, rows_from_rings, sweep_columns
+
+log = logging.getLogger(__name__)
 
 HDL64_ROWS = 64
-KITTI_WIDTH = 2048
+POINT_BYTES = 16  # float32 x y z remission
+# curbnet id -> the SemanticKITTI id written for it (reads back to the same curbnet id)
+CURBNET_TO_SEMANTICKITTI = np.array([0, 0, 70, 72, 40, 60, 48, 10, 18, 20, 30, 51, 81, 50], dtype=np.uint32)
+assert all(SEMANTICKITTI_LUT[CURBNET_TO_SEMANTICKITTI[i]] == i for i in NAMES)
+# KITTI odometry's velodyne -> camera-0 transform (sequence 00), for sequences curbnet writes
+KITTI_TR = np.array([[4.276802385584e-04, -9.999672484946e-01, -8.084491683471e-03, -1.198459927713e-02],
+                     [-7.210626507497e-03, 8.081198471645e-03, -9.999413164504e-01, -5.403984729748e-02],
+                     [9.999738645903e-01, 4.859485810390e-04, -7.206933692422e-03, -2.921968648686e-01],
+                     [0.0, 0.0, 0.0, 1.0]])
 
 
-def recover_rings(xyz: np.ndarray) -> np.ndarray:
-    """(N,) int64 ring index of each point in scan order: +1 wherever the azimuth wraps past forward.
+def read_bin(path: str | Path) -> np.ndarray:
+    """(N, 4) float32 x y z remission of a .bin; one-line errors for a missing, empty or cut file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CurbnetInputError(path, "file not found")
+    size = path.stat().st_size
+    if size == 0:
+        raise CurbnetInputError(path, "empty scan: no points")
+    if size % POINT_BYTES:
+        raise CurbnetInputError(path, f"truncated: {size} bytes is not a multiple of {POINT_BYTES} "
+                                      "(float32 x y z remission per point)")
+    return np.fromfile(path, dtype=np.float32).reshape(-1, 4)
 
-    The spin direction is read from the data (the sign of the typical azimuth step), so a crossing
-    of forward (x > 0) in that direction starts a ring, and the +-180 deg jump behind does not.
+
+def read_label(path: str | Path, n_points: int) -> np.ndarray:
+    """(N,) uint8 curbnet ids of a SemanticKITTI .label with one entry per point."""
+    path = Path(path)
+    if not path.is_file():
+        raise CurbnetInputError(path, "file not found")
+    size = path.stat().st_size
+    if size % 4:
+        raise CurbnetInputError(path, f"truncated: {size} bytes is not a multiple of 4 (uint32 per point)")
+    lab = np.fromfile(path, dtype=np.uint32)
+    if lab.size != n_points:
+        raise CurbnetInputError(path, f"{lab.size} labels for {n_points} points")
+    sem = lab & 0xFFFF
+    known = sem < SEMANTICKITTI_LUT.size
+    return np.where(known, SEMANTICKITTI_LUT[np.where(known, sem, 0)], UNLABELLED).astype(np.uint8)
+
+
+def _numbers(path: Path, line_no: int, text: str, count: int | None) -> np.ndarray:
+    try:
+        vals = np.array([float(t) for t in text.split()], dtype=np.float64)
+    except ValueError:
+        raise CurbnetInputError(path, f"line {line_no}: not numbers: {text.strip()[:40]!r}") from None
+    if count is not None and vals.size != count:
+        raise CurbnetInputError(path, f"line {line_no}: {vals.size} numbers, expected {count}")
+    if not np.isfinite(vals).all():
+        raise CurbnetInputError(path, f"line {line_no}: non-finite number")
+    return vals
+
+
+def _lines(path: Path) -> list[tuple[int, str]]:
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise CurbnetInputError(path, "not a text file") from None
+    return [(k + 1, s) for k, s in enumerate(text.splitlines()) if s.strip()]
+
+
+def read_times(path: str | Path) -> np.ndarray:
+    """(F,) float64 seconds, one per line."""
+    path = Path(path)
+    rows = _lines(path)
+    if not rows:
+        raise CurbnetInputError(path, "empty: no times")
+    return np.array([_numbers(path, k, s, 1)[0] for k, s in rows])
+
+
+def read_calib(path: str | Path) -> np.ndarray:
+    """(4, 4) float64 Tr, velodyne -> camera-0, from a KITTI calib.txt."""
+    path = Path(path)
+    entries = {}
+    for k, s in _lines(path):
+        key, sep, rest = s.partition(":")
+        if not sep or not key.strip() or " " in key.strip():
+            raise CurbnetInputError(path, f"line {k}: expected 'KEY: numbers', got {s.strip()[:40]!r}")
+        entries[key.strip()] = (k, rest)
+    if "Tr" not in entries:
+        raise CurbnetInputError(path, f"no 'Tr:' line (velodyne -> camera); has {sorted(entries)}")
+    k, rest = entries["Tr"]
+    T = np.eye(4)
+    T[:3, :4] = _numbers(path, k, rest, 12).reshape(3, 4)
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-2) or np.linalg.det(R) < 0:
+        raise CurbnetInputError(path, f"line {k}: Tr's rotation is not a rotation")
+    return T
+
+
+def read_poses(path: str | Path) -> np.ndarray:
+    """(F, 4, 4) float64 poses from 3x4 row-major lines."""
+    path = Path(path)
+    rows = _lines(path)
+    if not rows:
+        raise CurbnetInputError(path, "empty: no poses")
+    out = np.tile(np.eye(4), (len(rows), 1, 1))
+    for i, (k, s) in enumerate(rows):
+        out[i, :3, :4] = _numbers(path, k, s, 12).reshape(3, 4)
+    return out
+
+
+def lidar_poses(camera_poses: np.ndarray, tr: np.ndarray) -> np.ndarray:
+    """(F, 4, 4) lidar -> world: T_world_velo = Tr^-1 P Tr (world: the first scan's lidar frame)."""
+    return np.linalg.inv(tr) @ camera_poses @ tr
+
+
+def organize_kitti(pts: np.ndarray, labels_pt: np.ndarray | None, profile: SensorProfile,
+                   pose: np.ndarray | None = None, timestamp: float = 0.0, name: str = "", source: str = ""):
+    """One KITTI-ordered point list -> (Scan, unique share): rings from scan order, columns by order within the ring.
+
+    pts : (N, 4) float32 x y z remission, scan order; labels_pt : (N,) uint8 curbnet ids or None.
     """
-    azimuth = np.degrees(np.arctan2(xyz[:, 1], xyz[:, 0]))  # (N,) CCW from forward
-    step = np.diff(azimuth)
-    small = step[np.abs(step) < 5.0]
-    spin = np.sign(np.median(small)) if small.size else -1.0  # -1: clockwise, as Velodynes turn
-    ahead = (xyz[1:, 0] > 0) & (xyz[:-1, 0] > 0)
-    if spin < 0:
-        cross = (azimuth[:-1] >= 0) & (azimuth[1:] < 0)
-    else:
-        cross = (azimuth[:-1] < 0) & (azimuth[1:] >= 0)
-    wrap = np.zeros(xyz.shape[0], dtype=bool)
-    wrap[1:] = cross & ahead
-    return np.cumsum(wrap)
-
-
-def read_kitti(bin_path: str | Path, label_path: str | Path | None = None, width: int = KITTI_WIDTH) -> Scan:
-    """Read a KITTI .bin (+ optional SemanticKITTI .label) into an organized (64, width) Scan."""
-    bin_path = Path(bin_path)
-    if not bin_path.is_file():
-        raise CurbnetInputError(bin_path, "file not found")
-    raw = np.fromfile(bin_path, dtype=np.float32)
-    if raw.size == 0:
-        raise CurbnetInputError(bin_path, "empty scan: no points")
-    if raw.size % 4:
-        raise CurbnetInputError(bin_path, f"truncated: {raw.size} floats is not a multiple of 4 (x y z remission)")
-    pts = raw.reshape(-1, 4)                                            # (N, 4)
-    n = pts.shape[0]
-    labels_pt = None
-    if label_path is not None:
-        label_path = Path(label_path)
-        if not label_path.is_file():
-            raise CurbnetInputError(label_path, "file not found")
-        lab = np.fromfile(label_path, dtype=np.uint32)
-        if lab.size != n:
-            raise CurbnetInputError(label_path, f"{lab.size} labels for {n} points")
-        sem = lab & 0xFFFF
-        labels_pt = SEMANTICKITTI_LUT[np.minimum(sem, SEMANTICKITTI_LUT.size - 1)]
-    finite = np.isfinite(pts[:, :3]).all(1)
-    ring = recover_rings(np.where(finite[:, None], pts[:, :3], 0))
-    if ring.max() + 1 > HDL64_ROWS:
-        ring = np.minimum(ring, HDL64_ROWS - 1)  # stray wraps: clip rather than invent rows
-    # Highest beam first: order rings by mean elevation, descending.
-    elev = np.degrees(np.arctan2(pts[:, 2], np.hypot(pts[:, 0], pts[:, 1])))
-    sums = np.bincount(ring[finite], elev[finite], minlength=HDL64_ROWS)
-    cnt = np.maximum(np.bincount(ring[finite], minlength=HDL64_ROWS), 1)
-    order = np.argsort(-(sums / cnt), kind="stable")
-    row_of_ring = np.empty(HDL64_ROWS, dtype=np.int64)
-    row_of_ring[order] = np.arange(HDL64_ROWS)
-    row = row_of_ring[ring]
-    col = pandar64.azimuth_to_column(np.degrees(np.arctan2(pts[:, 1], pts[:, 0])), width)
-    cell = row * width + col
-    rng = np.linalg.norm(pts[:, :3], axis=1)
-    idx = np.flatnonzero(finite)
-    srt = idx[np.lexsort((rng[idx], cell[idx]))]
-    first = np.ones(srt.size, dtype=bool)
-    first[1:] = cell[srt][1:] != cell[srt][:-1]
-    win = srt[first]
-    valid = np.zeros(HDL64_ROWS * width, dtype=bool)
-    valid[cell[win]] = True
-    xyz = np.zeros((HDL64_ROWS * width, 3), np.float32)
-    xyz[cell[win]] = pts[win, :3]
-    inten = np.zeros(HDL64_ROWS * width, np.float32)
-    inten[cell[win]] = pts[win, 3] * 255.0  # remission 0..1 -> PandaSet-like 0..255
+    xyz = pts[:, :3]
+    finite = np.isfinite(pts).all(1)                                       # (N,) bool
+    if not finite.any():
+        raise CurbnetInputError(source or name, "empty scan: no finite point")
+    safe = np.where(finite[:, None], xyz, 0)
+    ring = recover_rings(safe)                                             # (N,) scan-order ring
+    elev = np.degrees(np.arctan2(safe[:, 2], np.hypot(safe[:, 0], safe[:, 1])))   # (N,) deg
+    row = rows_from_rings(ring, elev, finite, profile.beams)               # (N,) highest first
+    col = sweep_columns(np.degrees(np.arctan2(safe[:, 1], safe[:, 0])), row, finite, profile.columns)
+    inten = profile.to_canonical(np.where(finite, pts[:, 3], 0))
+    org = organize_points(safe, inten, row, col, finite, profile.shape, pose)
     labels = None
     if labels_pt is not None:
-        labels = np.zeros(HDL64_ROWS * width, np.uint8)
-        labels[cell[win]] = labels_pt[win]
-        labels = labels.reshape(HDL64_ROWS, width)
-    return Scan(xyz.reshape(HDL64_ROWS, width, 3), inten.reshape(HDL64_ROWS, width),
-                valid.reshape(HDL64_ROWS, width), labels, np.eye(4), 0.0,
-                np.where(finite, cell, 0).astype(np.int64), finite, name=bin_path.stem, source=str(bin_path))
+        labels = np.where(org.valid, labels_pt[org.winner], 0).astype(np.uint8)
+    scan = Scan(org.xyz, org.intensity, org.valid, labels, org.sensor_to_world, float(timestamp),
+                org.point_cell, org.point_has_cell, name=name, source=source, sensor=profile.name)
+    return scan, org.unique_share
+
+
+def read_kitti(bin_path: str | Path, label_path: str | Path | None = None,
+               profile: SensorProfile | str | None = None, pose: np.ndarray | None = None,
+               timestamp: float = 0.0) -> Scan:
+    """Read a KITTI .bin (+ optional SemanticKITTI .label) into an organized Scan (HDL-64E profile by default)."""
+    profile = load_profile(profile, default="hdl64")
+    bin_path = Path(bin_path)
+    pts = read_bin(bin_path)
+    labels = read_label(label_path, pts.shape[0]) if label_path is not None else None
+    return organize_kitti(pts, labels, profile, pose, timestamp, bin_path.stem, str(bin_path))[0]
+
+
+def is_kitti_folder(path: Path) -> bool:
+    """A SemanticKITTI sequence folder (velodyne/*.bin) or a loose folder of .bin files."""
+    return ((path / "velodyne").is_dir() and any((path / "velodyne").glob("*.bin"))) or any(path.glob("*.bin"))
+
+
+class KittiSequence:
+    """The scans of a SemanticKITTI sequence folder or a loose folder of .bin files, in name order.
+
+    Indexable and iterable, like the other sequences; `profile` is the sensor (HDL-64E by default).
+    """
+
+    def __init__(self, root: str | Path, profile: SensorProfile | str | None = None):
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise CurbnetInputError(self.root, "folder not found")
+        self.profile = load_profile(profile, default="hdl64")
+        velodyne = self.root / "velodyne"
+        self.loose = not velodyne.is_dir()
+        scan_dir = self.root if self.loose else velodyne
+        self.bin_paths = sorted(scan_dir.glob("*.bin"))
+        if not self.bin_paths:
+            raise CurbnetInputError(scan_dir, "no .bin scans")
+        label_dir = self.root if self.loose else self.root / "labels"
+        self.label_paths = [label_dir / f"{p.stem}.label" for p in self.bin_paths]
+        stems = [p.stem for p in self.bin_paths]
+        self.index = [int(s) for s in stems] if all(s.isdigit() for s in stems) else list(range(len(stems)))
+        need = max(self.index) + 1
+        assumed = []
+
+        times_file = self.root / "times.txt"
+        if times_file.exists():
+            times = read_times(times_file)
+            if times.size < need:
+                raise CurbnetInputError(times_file, f"{times.size} times for scans up to number {need - 1} "
+                                                    f"({len(stems)} scans)")
+            self.times = times[self.index]
+        else:
+            self.times = np.asarray(self.index, dtype=np.float64) * self.profile.frame_period_s
+            assumed.append(f"no times.txt: scans taken {self.profile.frame_period_s:g} s apart "
+                           f"({1 / self.profile.frame_period_s:g} Hz)")
+
+        calib_file, poses_file = self.root / "calib.txt", self.root / "poses.txt"
+        self.tr = read_calib(calib_file) if calib_file.exists() else None   # (4, 4) velodyne -> camera
+        if poses_file.exists():
+            if self.tr is None:
+                raise CurbnetInputError(poses_file, "camera poses need calib.txt (Tr: velodyne -> camera) "
+                                                    "to become lidar poses; none beside it")
+            cam = read_poses(poses_file)
+            if cam.shape[0] < need:
+                raise CurbnetInputError(poses_file, f"{cam.shape[0]} poses for scans up to number {need - 1}")
+            self.poses = lidar_poses(cam[self.index], self.tr)               # (F, 4, 4) lidar -> world
+        else:
+            self.poses = np.tile(np.eye(4), (len(stems), 1, 1))
+            assumed.append("no poses.txt: identity poses (registration still tracks the motion)")
+        if assumed:
+            log.warning("%s: %s", self.root, "; ".join(assumed))
+        self.last_unique_share = float("nan")
+
+    @property
+    def names(self) -> list[str]:
+        return [p.stem for p in self.bin_paths]
+
+    def __len__(self) -> int:
+        return len(self.bin_paths)
+
+    def __iter__(self) -> Iterator[Scan]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def __getitem__(self, i: int) -> Scan:
+        path = self.bin_paths[i]
+        pts = read_bin(path)
+        lab_path = self.label_paths[i]
+        labels = read_label(lab_path, pts.shape[0]) if lab_path.exists() else None
+        scan, share = organize_kitti(pts, labels, self.profile, self.poses[i], float(self.times[i]),
+                                     path.stem, str(path))
+        self.last_unique_share = share
+        return scan
+
+
+def write_kitti_frame(root: str | Path, name: str, points: np.ndarray, labels: np.ndarray | None = None) -> None:
+    """Write velodyne/NAME.bin (and labels/NAME.label) under root, atomically.
+
+    points : (N, 4) float32 x y z remission in scan order; labels : (N,) uint8 curbnet ids
+    (written as the SemanticKITTI ids of CURBNET_TO_SEMANTICKITTI).
+    """
+    root = Path(root)
+    with atomic_path(root / "velodyne" / f"{name}.bin") as tmp:
+        np.ascontiguousarray(points, dtype=np.float32).tofile(tmp)
+    if labels is not None:
+        with atomic_path(root / "labels" / f"{name}.label") as tmp:
+            CURBNET_TO_SEMANTICKITTI[np.asarray(labels, np.int64)].astype(np.uint32).tofile(tmp)
+
+
+def write_kitti_meta(root: str | Path, times: Iterable[float], lidar_to_world: np.ndarray,
+                     tr: np.ndarray = KITTI_TR) -> None:
+    """Write times.txt, calib.txt (Tr) and poses.txt (camera-0 poses, the first one identity).
+
+    lidar_to_world : (F, 4, 4); the poses written read back (`lidar_poses`) as the lidar poses
+    relative to the first scan's.
+    """
+    root = Path(root)
+    L = np.asarray(lidar_to_world, dtype=np.float64)
+    rel = np.linalg.inv(L[0]) @ L                                          # (F, 4, 4) in the first lidar frame
+    cam = tr @ rel @ np.linalg.inv(tr)                                     # (F, 4, 4) camera-0 poses
+    with atomic_path(root / "times.txt") as tmp:
+        tmp.write_text("".join(f"{t:.6e}\n" for t in times))
+    with atomic_path(root / "calib.txt") as tmp:
+        tmp.write_text("Tr: " + " ".join(f"{v:.12e}" for v in tr[:3].ravel()) + "\n")
+    with atomic_path(root / "poses.txt") as tmp:
+        tmp.write_text("".join(" ".join(f"{v:.12e}" for v in P[:3].ravel()) + "\n" for P in cam))

@@ -6,6 +6,7 @@ The frames are gzipped pickles, and unpickling runs code: read only sequences yo
 
 Only the Pandar64 rows (d == 0) are kept, in file order; a full download's PandarGT rows (d == 1)
 are dropped. Labels (PandaSet ids 1..42) are mapped to curbnet's 13 (curbnet.classes).
+Intensity 0..255 becomes canonical reflectivity i / 255 (curbnet.sensors.profile).
 """
 from __future__ import annotations
 
@@ -21,8 +22,10 @@ from ..classes import PANDASET_LUT
 from ..errors import CurbnetInputError
 from ..organize import PoseTrack, organize_sweep
 from ..scan import Scan
+from ..sensors import load_profile
 
 LIDAR_COLUMNS = ("x", "y", "z", "i", "t", "d")
+PROFILE = load_profile("pandar64")
 
 
 def pose_matrix(entry: dict) -> np.ndarray:
@@ -136,8 +139,9 @@ class PandasetSequence:
                 raise CurbnetInputError(sem_path, f"class id {int(ids.max())} outside PandaSet's 1..42")
             point_labels = PANDASET_LUT[ids]                                  # (N,) curbnet ids
             labels = np.where(org.valid, point_labels[org.winner], 0).astype(np.uint8)
-        return Scan(org.xyz, org.intensity, org.valid, labels, org.sensor_to_world, float(self.times[k]),
-                    org.point_cell, org.point_has_cell, name=path.name.split(".")[0], source=str(path))
+        return Scan(org.xyz, PROFILE.to_canonical(org.intensity), org.valid, labels, org.sensor_to_world,
+                    float(self.times[k]), org.point_cell, org.point_has_cell, name=path.name.split(".")[0],
+                    source=str(path), sensor=PROFILE.name)
 
 
 def pose_frame_rays(seq: PandasetSequence, i: int, min_range: float = 3.0, max_range: float = 60.0) -> np.ndarray:

@@ -3,6 +3,10 @@
 A checkpoint is one `torch.save`d dict of plain types and tensors, so `torch.load(weights_only=True)`
 reads it safely: format tag, model config, class table, input normalization, code version, the
 training config and metrics it came from, and the state dict.
+
+The normalization records the unit of the intensity channel (`inputs.NormStats.intensity_unit`);
+checkpoints written before it was recorded were trained on PandaSet's raw 0..255 intensity and
+read as "pandaset 0..255".
 """
 from __future__ import annotations
 

@@ -1,9 +1,16 @@
 """Network input and output: scan -> normalized (C, H, W) tensor; logits -> class ids and curb probability.
 
-Six input channels per cell: x, y, z (metres, sensor frame), range (metres), intensity (sensor
-units) and the valid mask. Each is standardized with a mean and std measured on the training scans
-and stored in the checkpoint; cells without a return are 0 in every channel after normalization,
-so the valid channel alone tells the network where there is nothing.
+Six input channels per cell: x, y, z (metres, sensor frame), range (metres), intensity and the
+valid mask. Each is standardized with a mean and std measured on the training scans and stored in
+the checkpoint; cells without a return are 0 in every channel after normalization, so the valid
+channel alone tells the network where there is nothing.
+
+Intensity unit. Scans carry canonical reflectivity 0..1 (curbnet.sensors.profile); a network sees
+intensity in the unit it was trained in, recorded with its normalization (`NormStats.intensity_unit`):
+"pandaset 0..255" (canonical x 255, the default, and what checkpoints from before the unit was
+recorded were trained on: PandaSet's raw intensity) or "reflectivity 0..1" (canonical as it is).
+PandaSet's integer intensities survive i / 255 * 255 exactly, so the shipped RangeNet sees the
+very values it was trained on.
 """
 from __future__ import annotations
 
@@ -17,6 +24,22 @@ from ..errors import CurbnetInputError
 from ..scan import Scan
 
 CHANNELS = ("x", "y", "z", "range", "intensity", "valid")
+# intensity unit -> factor from canonical reflectivity (0..1) to that unit
+INTENSITY_UNITS = {"pandaset 0..255": 255.0, "reflectivity 0..1": 1.0}
+LEGACY_UNIT = "pandaset 0..255"   # what checkpoints without a recorded unit were trained on
+
+
+def intensity_factor(unit: str, source: str = "normalization") -> float:
+    """Factor from canonical reflectivity to `unit` (one of INTENSITY_UNITS)."""
+    if unit not in INTENSITY_UNITS:
+        raise CurbnetInputError(source, f"intensity unit {unit!r} is not one of {sorted(INTENSITY_UNITS)}")
+    return INTENSITY_UNITS[unit]
+
+
+def model_intensity(scan_intensity: np.ndarray, unit: str) -> np.ndarray:
+    """float32 intensity in a network's unit from canonical reflectivity (same shape)."""
+    f = intensity_factor(unit)
+    return scan_intensity if f == 1.0 else (scan_intensity * np.float32(f)).astype(np.float32, copy=False)
 
 
 @dataclass(frozen=True)
@@ -25,8 +48,10 @@ class NormStats:
 
     mean: tuple[float, ...]
     std: tuple[float, ...]
+    intensity_unit: str = LEGACY_UNIT  # the unit of the intensity channel (INTENSITY_UNITS)
 
     def __post_init__(self) -> None:
+        intensity_factor(self.intensity_unit)
         if len(self.mean) != len(CHANNELS) or len(self.std) != len(CHANNELS):
             raise CurbnetInputError("normalization", f"needs {len(CHANNELS)} means and stds ({', '.join(CHANNELS)}), "
                                     f"got {len(self.mean)} and {len(self.std)}")
@@ -38,24 +63,31 @@ class NormStats:
         return (np.asarray(self.mean, np.float32)[:, None, None], np.asarray(self.std, np.float32)[:, None, None])
 
     def to_dict(self) -> dict:
-        return {"channels": list(CHANNELS), "mean": list(self.mean), "std": list(self.std)}
+        return {"channels": list(CHANNELS), "mean": list(self.mean), "std": list(self.std),
+                "intensity_unit": self.intensity_unit}
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "normalization") -> "NormStats":
+        """From a checkpoint's dict; one without `intensity_unit` was trained on PandaSet's 0..255."""
         if list(d.get("channels", [])) != list(CHANNELS):
             raise CurbnetInputError(source, f"input channels {d.get('channels')} differ from curbnet's {list(CHANNELS)}")
-        return cls(tuple(float(v) for v in d["mean"]), tuple(float(v) for v in d["std"]))
+        unit = str(d.get("intensity_unit", LEGACY_UNIT))
+        intensity_factor(unit, source)
+        return cls(tuple(float(v) for v in d["mean"]), tuple(float(v) for v in d["std"]), unit)
 
 
-def raw_channels(scan: Scan) -> np.ndarray:
-    """(C, H, W) float32 unnormalized channels in CHANNELS order; 0 where there is no return."""
+def raw_channels(scan: Scan, intensity_unit: str = LEGACY_UNIT) -> np.ndarray:
+    """(C, H, W) float32 unnormalized channels in CHANNELS order, intensity in `intensity_unit`;
+    0 where there is no return."""
     xyz = np.moveaxis(scan.xyz, -1, 0)                         # (3, H, W) m, sensor frame
     rng = np.sqrt((xyz * xyz).sum(0))                          # (H, W) m
-    return np.concatenate([xyz, rng[None], scan.intensity[None], scan.valid[None]], 0).astype(np.float32)
+    inten = model_intensity(scan.intensity, intensity_unit)    # (H, W) in the network's unit
+    return np.concatenate([xyz, rng[None], inten[None], scan.valid[None]], 0).astype(np.float32)
 
 
-def compute_stats(raws: Iterable[np.ndarray]) -> NormStats:
-    """Mean and std of each channel over the valid cells of (C, H, W) raw arrays (valid: over all cells)."""
+def compute_stats(raws: Iterable[np.ndarray], intensity_unit: str = LEGACY_UNIT) -> NormStats:
+    """Mean and std of each channel over the valid cells of (C, H, W) raw arrays (valid: over all cells);
+    `intensity_unit` is the unit the raws' intensity channel is in (`raw_channels`)."""
     n = 0.0
     s = np.zeros(len(CHANNELS))
     s2 = np.zeros(len(CHANNELS))
@@ -75,7 +107,7 @@ def compute_stats(raws: Iterable[np.ndarray]) -> NormStats:
     std = np.sqrt(np.maximum(s2 / n - mean ** 2, 1e-12))
     p = vsum / nall                                            # share of valid cells
     mean[-1], std[-1] = p, max(np.sqrt(p * (1 - p)), 1e-3)
-    return NormStats(tuple(float(v) for v in mean), tuple(float(max(v, 1e-6)) for v in std))
+    return NormStats(tuple(float(v) for v in mean), tuple(float(max(v, 1e-6)) for v in std), intensity_unit)
 
 
 def normalize(raw: np.ndarray, stats: NormStats) -> np.ndarray:
@@ -115,7 +147,7 @@ def first_row_below(scan: Scan, max_elevation_deg: float, col_step: int = 8) -> 
 def scan_to_tensor(scan: Scan, stats: NormStats, first_row: int = 0, out: torch.Tensor | None = None) -> torch.Tensor:
     """(C, H - first_row, W) float32 normalized network input of rows first_row.., channels-last in memory.
 
-    Same values as `normalize(raw_channels(scan))[:, first_row:]`, built cell-major in one buffer
+    Same values as `normalize(raw_channels(scan, stats.intensity_unit), stats)[:, first_row:]`, built cell-major in one buffer
     so the network gets its channels_last layout without another copy. The per-channel scale and
     shift run over whole rows (the channel vectors tiled W times): torch broadcasts a length-6
     inner axis slowly. Invalid cells are overwritten, not multiplied, so whatever they hold
@@ -131,7 +163,8 @@ def scan_to_tensor(scan: Scan, stats: NormStats, first_row: int = 0, out: torch.
     xyz = torch.from_numpy(scan.xyz[first_row:])                           # (h, W, 3) m, sensor frame
     valid = torch.from_numpy(scan.valid[first_row:])                       # (h, W) bool
     rng = torch.linalg.vector_norm(xyz, dim=-1, keepdim=True)               # (h, W, 1) m
-    torch.cat([xyz, rng, torch.from_numpy(scan.intensity[first_row:])[..., None], valid[..., None]], -1, out=buf)
+    inten = torch.from_numpy(model_intensity(scan.intensity[first_row:], stats.intensity_unit))  # (h, W)
+    torch.cat([xyz, rng, inten[..., None], valid[..., None]], -1, out=buf)
     mean = np.asarray(stats.mean, np.float32)
     scale = (1.0 / np.asarray(stats.std, np.float32)).astype(np.float32)    # (C,)
     shift = -mean * scale                                                   # (C,)

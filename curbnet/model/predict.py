@@ -149,7 +149,7 @@ def bench(n: int = 50, threads: int = 2, path: str | Path | None = None, precisi
     xyz = np.stack([rng_m * np.cos(el) * np.cos(az), rng_m * np.cos(el) * np.sin(az),
                     rng_m * np.sin(el)], -1).astype(np.float32)            # (H, W, 3) m, sensor frame
     valid = rng.random((h, w)) > 0.1                                       # (H, W) bool
-    scan = Scan(np.where(valid[..., None], xyz, 0).astype(np.float32), rng.uniform(0, 255, (h, w)).astype(np.float32), valid)
+    scan = Scan(np.where(valid[..., None], xyz, 0).astype(np.float32), rng.uniform(0, 1, (h, w)).astype(np.float32), valid)
     r0 = pred.first_row(scan)
     x = scan_to_tensor(scan, pred.stats, r0)
     for _ in range(5):

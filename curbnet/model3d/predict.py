@@ -34,7 +34,7 @@ class Voxel3DPredictor:
 
     def predict(self, scan: Scan) -> tuple[np.ndarray, np.ndarray]:
         h, w = scan.shape
-        ps, logits = self.point_logits(raw_channels(scan))
+        ps, logits = self.point_logits(raw_channels(scan, self.stats.intensity_unit))
         labels = np.zeros(h * w, np.uint8)                                # (H*W,) ids, 0 = no prediction
         curb = np.zeros(h * w, np.float32)                                # (H*W,) probability
         labels[ps.cells] = (logits[:, :-1].argmax(1) + 1).numpy().astype(np.uint8)

@@ -69,8 +69,11 @@ def write_truth(path: str | Path, truth: SimTruth) -> None:
                                 left_segment=truth.left_segment, right_segment=truth.right_segment)
 
 
-def read_truth(out_dir: str | Path, name: str) -> SimTruth:
-    """The SimTruth of frame `name` written by `write_sequence` under `out_dir`."""
+def read_truth(out_dir: str | Path, name: str, scan=None) -> SimTruth:
+    """The SimTruth of frame `name` written by `write_sequence` (or `write_kitti_sequence`) under `out_dir`.
+
+    A SemanticKITTI folder's truth flags the .bin points, (N,); given the frame's `scan`, it comes
+    back per cell, (H, W): a cell is curb where one of its points is."""
     path = Path(out_dir) / "truth" / f"{name}.npz"
     if not path.is_file():
         raise CurbnetInputError(path, "truth file not found")
@@ -82,4 +85,10 @@ def read_truth(out_dir: str | Path, name: str) -> SimTruth:
         raise CurbnetInputError(path, f"corrupt truth file ({type(exc).__name__})") from None
     if t.left.ndim != 2 or t.left.shape[1:] != (2,) or t.right.ndim != 2 or t.right.shape[1:] != (2,):
         raise CurbnetInputError(path, "curb lines must be (K, 2) arrays")
+    if scan is not None and t.curb.ndim == 1 and scan.point_cell is not None:
+        if t.curb.shape[0] != scan.num_points:
+            raise CurbnetInputError(path, f"{t.curb.shape[0]} curb flags for {scan.num_points} points")
+        cells = np.zeros(scan.valid.size, bool)
+        cells[scan.point_cell[t.curb & scan.point_has_cell]] = True
+        t.curb = cells.reshape(scan.shape)
     return t

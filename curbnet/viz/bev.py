@@ -27,7 +27,8 @@ def point_colors(scan: Scan) -> np.ndarray:
     """(H, W, 3) float RGB in [0, 1]: class colours, or intensity grey without labels."""
     if scan.labels is not None:
         return COLORS[scan.labels].astype(np.float32) / 255.0
-    g = np.clip(scan.intensity / max(float(np.percentile(scan.intensity[scan.valid], 99)), 1.0), 0, 1)
+    # canonical reflectivity 0..1; scaled to the scan's 99th percentile, so dim sensors show too
+    g = np.clip(scan.intensity / max(float(np.percentile(scan.intensity[scan.valid], 99)), 1e-3), 0, 1)
     return np.repeat(g[..., None], 3, axis=-1) * 0.8 + 0.2
 
 
@@ -87,9 +88,10 @@ def save_range_png(path: str | Path, scan: Scan, curb: np.ndarray | None = None,
     fig.colorbar(im, ax=ax, pad=0.01, label="range (m)")
     ax.set_title(f"{title or scan.name}: range, rows = lasers (top = highest), columns = azimuth (centre = forward)")
     ax = axes[1]
-    ax.imshow(np.where(scan.valid, scan.intensity, np.nan), cmap="gray", vmin=0, vmax=100, aspect="auto",
+    top = max(float(np.percentile(scan.intensity[scan.valid], 99)), 1e-3) if scan.valid.any() else 1.0
+    ax.imshow(np.where(scan.valid, scan.intensity, np.nan), cmap="gray", vmin=0, vmax=top, aspect="auto",
               interpolation="nearest")
-    ax.set_title("intensity")
+    ax.set_title(f"intensity (canonical reflectivity, grey scale to the 99th percentile {top:.2f})")
     if scan.labels is not None:
         ax = axes[2]
         rgb = COLORS[scan.labels].astype(np.float32) / 255.0
