@@ -15,12 +15,12 @@ from ..detector import DetectorConfig
 from ..errors import CurbnetInputError
 from ..io import load_sequence
 from ..runner import GEOMETRIC_EXCLUDES, make_detector, median_ms
-from .detect import THREADS_HELP
+from .detect import SENSOR_HELP, THREADS_HELP
 
 
 def add_parser(sub) -> None:
     b = sub.add_parser("bench", help="median ms per frame for each detector stage, and frames/s")
-    b.add_argument("data", type=Path, help="PandaSet sequence folder or organized folder")
+    b.add_argument("data", type=Path, help="sequence folder (any layout `curbnet detect` reads)")
     b.add_argument("--config", type=Path, default=None, help="detector config YAML")
     b.add_argument("--frames", type=int, default=0, help="frames to run, cycling the sequence (0: each once)")
     b.add_argument("--warmup", type=int, default=3, help="frames run before timing starts")
@@ -28,12 +28,13 @@ def add_parser(sub) -> None:
                    help="gt: the geometric stages alone; model: the whole hybrid (CNN + geometric)")
     b.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model")
     b.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    b.add_argument("--sensor", default=None, help=SENSOR_HELP)
     b.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     cfg = config_mod.load(DetectorConfig, args.config)
-    seq = load_sequence(args.data)
+    seq = load_sequence(args.data, args.sensor)
     scans = list(seq)  # read once: the benchmark times the detector, not the reader
     if args.labels == "gt" and any(s.labels is None for s in scans):
         raise CurbnetInputError(args.data, "bench --labels gt needs labelled frames")

@@ -9,13 +9,16 @@ from ..detector import DetectorConfig
 from ..io import load_sequence
 from ..runner import detect_sequence, make_detector
 
+SENSOR_HELP = ("sensor profile for KITTI .bin and plain .pcd/.ply input: pandar64, hdl64 or a profile YAML "
+               "(default: hdl64 for .bin; for clouds sensor.yaml beside them, or one found from a ring field)")
 THREADS_HELP = ("torch threads for the CNN (1: as fast on an idle 2-core machine, and 2 threads stall when "
                 "another process shares the cores)")
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("detect", help="detect and track curbs in every frame of a sequence")
-    p.add_argument("data", type=Path, help="PandaSet sequence folder or organized folder")
+    p.add_argument("data", type=Path, help="sequence folder: PandaSet, organized, SemanticKITTI / KITTI "
+                   "(velodyne/*.bin or loose .bin files) or plain .pcd / .ply clouds")
     p.add_argument("--out", type=Path, required=True, help="output folder: <frame>.npz and summary.json")
     p.add_argument("--labels", choices=("gt", "model"), default="model",
                    help="model: the hybrid, RangeNet's classes and curb score on raw scans (default); "
@@ -23,6 +26,7 @@ def add_parser(sub) -> None:
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
     p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    p.add_argument("--sensor", default=None, help=SENSOR_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
     p.set_defaults(func=run)
@@ -30,7 +34,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     cfg = config_mod.load(DetectorConfig, args.config)
-    seq = load_sequence(args.data)
+    seq = load_sequence(args.data, args.sensor)
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
     summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data), not args.no_map)
     med = summary["median_ms"]

@@ -13,11 +13,12 @@ def datasets(cfg: EvaluateConfig) -> list[dict]:
     out = []
     root = Path(cfg.data) if cfg.data else data_root()
     if cfg.data != "synthetic":
+        from ..io import sequence_kind
         seq_dir = root / "pandaset" / "002" if (root / "pandaset" / "002" / "lidar").is_dir() else root
-        if (seq_dir / "lidar").is_dir():
+        if sequence_kind(seq_dir) is not None:
             out.append(_real_dataset(seq_dir, cfg))
         elif cfg.data:
-            raise CurbnetInputError(root, "no sequence here (expected lidar/, or pandaset/002/lidar/ under it)")
+            raise CurbnetInputError(root, "no sequence here (expected a sequence folder, or pandaset/002/lidar/ under it)")
     if cfg.synthetic or cfg.data == "synthetic":
         from .. import sim
         seqs = [(f"{s} seed {cfg.sim_seed + i}", (lambda s=s, i=i: sim.simulate(s, cfg.sim_frames, cfg.sim_seed + i)))
@@ -29,14 +30,16 @@ def datasets(cfg: EvaluateConfig) -> list[dict]:
 
 
 def _real_dataset(seq_dir: Path, cfg: EvaluateConfig) -> dict:
-    from ..io import load_sequence
+    from ..io import load_sequence, sequence_kind
     from ..config import parse_frames
     from ..truth import CurbTruthRule, curb_truth
     seq = load_sequence(seq_dir)
     names = list(seq.names) if hasattr(seq, "names") else [str(i) for i in range(len(seq))]
     sim_truth = (seq_dir / "truth").is_dir()
     idx = list(range(len(seq)))
-    if cfg.split == "test" and not sim_truth:
+    # the test split is PandaSet 002's frame list (also in an organized copy); other data is scored whole
+    pandaset = sequence_kind(seq_dir) in ("pandaset", "organized")
+    if cfg.split == "test" and not sim_truth and pandaset:
         keep = set(parse_frames(cfg.test_frames))
         idx = [i for i in idx if names[i].isdigit() and int(names[i]) in keep]
     if sim_truth:
@@ -45,7 +48,7 @@ def _real_dataset(seq_dir: Path, cfg: EvaluateConfig) -> dict:
         def frames():
             for i in idx:
                 scan = seq[i]
-                yield scan, read_truth(seq_dir, scan.name)
+                yield scan, read_truth(seq_dir, scan.name, scan)
     else:
         def frames():
             for i in idx:
@@ -53,4 +56,5 @@ def _real_dataset(seq_dir: Path, cfg: EvaluateConfig) -> dict:
                 yield scan, curb_truth(scan, rule=CurbTruthRule(max_range_m=cfg.max_range))
     label = "PandaSet 002" if seq_dir.parts[-2:] == ("pandaset", "002") else str(seq_dir)
     return {"name": label, "sequences": [(label, frames)], "frames": len(idx), "lines": sim_truth,
-            "describe": f"{label}: {len(idx)} frames" + (f" ({cfg.test_frames}, the CNN's test split)" if cfg.split == "test" and not sim_truth else "")}
+            "describe": f"{label}: {len(idx)} frames" + (f" ({cfg.test_frames}, the CNN's test split)"
+                                                          if cfg.split == "test" and not sim_truth and pandaset else "")}

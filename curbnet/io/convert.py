@@ -1,4 +1,9 @@
-"""A PandaSet devkit sequence to the organized layout (plain data: no pickles), atomically."""
+"""Any sequence curbnet reads to the organized layout (plain data: no pickles), atomically.
+
+The organized layout holds one return per cell: points that shared a cell with a nearer one are
+not kept (the unique-cell share tells how many were alone), and the frames no longer map back to
+their source files' points.
+"""
 from __future__ import annotations
 
 import json
@@ -9,21 +14,23 @@ from tqdm import tqdm
 
 from ..errors import CurbnetInputError
 from .atomic import atomic_dir
-from .organized import read_organized_frame, write_organized_frame, write_poses
+from .organized import OrganizedSequence, read_organized_frame, write_layout, write_organized_frame, write_poses
 
 
-def convert_sequence(src: Path, out: Path, verify: bool = False) -> dict:
-    """Convert a PandaSet sequence to the organized layout; returns per-frame stats.
+def convert_sequence(src: Path, out: Path, verify: bool = False, sensor=None) -> dict:
+    """Convert a sequence (PandaSet, SemanticKITTI / KITTI, plain clouds) to the organized layout;
+    returns per-frame stats (frames, unique_share).
 
     OUT is replaced as a whole when every frame is written (and, with `verify`, read back equal).
     """
     from . import load_sequence
-    from .pandaset import PandasetSequence
-    seq = load_sequence(src)
-    if not isinstance(seq, PandasetSequence):
-        raise CurbnetInputError(src, "not a PandaSet sequence (lidar/*.pkl.gz)")
+    seq = load_sequence(src, sensor)
+    if isinstance(seq, OrganizedSequence):
+        raise CurbnetInputError(src, "already in the organized layout")
     stats = {"frames": [], "unique_share": []}
     with atomic_dir(out) as tmp:
+        if getattr(seq, "profile", None) is not None:   # else each frame's sensor name says it
+            write_layout(tmp, seq.profile)
         meta = []
         for i in tqdm(range(len(seq)), desc="convert", unit="frame"):
             scan = seq[i]
@@ -34,7 +41,8 @@ def convert_sequence(src: Path, out: Path, verify: bool = False) -> dict:
             if verify:
                 back = read_organized_frame(tmp / "lidar" / f"{scan.name}.pcd", tmp / "labels" / f"{scan.name}.png")
                 same = (np.array_equal(back.xyz, scan.xyz) and np.array_equal(back.valid, scan.valid)
-                        and np.array_equal(back.intensity, scan.intensity) and np.array_equal(back.labels, scan.labels))
+                        and np.array_equal(back.intensity, scan.intensity)
+                        and (scan.labels is None or np.array_equal(back.labels, scan.labels)))
                 if not same:
                     raise CurbnetInputError(tmp / "lidar" / f"{scan.name}.pcd", "round trip differs")
         write_poses(tmp, meta)
