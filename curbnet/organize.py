@@ -158,27 +158,36 @@ def organize_sweep(world_xyz: np.ndarray, t: np.ndarray, intensity: np.ndarray,
     # Output geometry: the motion-compensated points in the sensor frame at the frame's time.
     R0, p0 = poses.sensor_to_world(np.array([frame_time]))
     local = (np.where(finite[:, None], world_xyz, 0) - p0[0]) @ R0[0]          # (N, 3) sensor frame
-    rng = np.linalg.norm(local, axis=1)                                        # (N,) metres
 
-    winners, counts = nearest_per_cell(cell, rng, finite)                      # (M,) each
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R0[0], p0[0]
+    return place_points(local, np.asarray(intensity, dtype=np.float32), cell, finite, (height, width), T)
 
+
+def place_points(xyz: np.ndarray, intensity: np.ndarray, cell: np.ndarray, ok: np.ndarray,
+                 shape: tuple[int, int], sensor_to_world: np.ndarray) -> Organized:
+    """Put points into their (H, W) cells, the nearest return winning a shared cell.
+
+    xyz : (N, 3) metres, sensor frame; intensity : (N,) float32; cell : (N,) int64 flat cell;
+    ok : (N,) bool, the points to place; sensor_to_world : (4, 4), the frame's pose.
+    """
+    height, width = shape
+    rng = np.linalg.norm(xyz, axis=1)                                          # (N,) metres
+    winners, counts = nearest_per_cell(cell, rng, ok)                          # (M,) each
     valid = np.zeros(height * width, dtype=bool)                               # (H*W,)
     valid[cell[winners]] = True
     winner = np.zeros(height * width, dtype=np.int64)
     winner[cell[winners]] = winners
-    xyz = np.zeros((height * width, 3), dtype=np.float32)
-    xyz[cell[winners]] = local[winners]
+    img = np.zeros((height * width, 3), dtype=np.float32)
+    img[cell[winners]] = xyz[winners]
     inten = np.zeros(height * width, dtype=np.float32)
-    inten[cell[winners]] = np.asarray(intensity, dtype=np.float32)[winners]
-
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R0[0], p0[0]
+    inten[cell[winners]] = intensity[winners]
     alone = int((counts == 1).sum())
     return Organized(
-        xyz=xyz.reshape(height, width, 3), intensity=inten.reshape(height, width),
+        xyz=img.reshape(height, width, 3), intensity=inten.reshape(height, width),
         valid=valid.reshape(height, width), winner=winner.reshape(height, width),
-        point_cell=np.where(finite, cell, 0).astype(np.int64), point_has_cell=finite,
-        unique_share=alone / max(int(finite.sum()), 1), sensor_to_world=T,
+        point_cell=np.where(ok, cell, 0).astype(np.int64), point_has_cell=ok,
+        unique_share=alone / max(int(ok.sum()), 1), sensor_to_world=sensor_to_world,
     )
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import isotonic_regression
 
-from ..organize import Organized, nearest_per_cell
+from ..organize import Organized, place_points
 from ..sensors import azimuth_to_column
 
 MAX_SHIFT_COLS = 5      # columns a point may be moved from its own azimuth bin (0.8 deg at 2240)
@@ -101,27 +101,14 @@ def sweep_columns(azimuth_deg: np.ndarray, row: np.ndarray, ok: np.ndarray, widt
 
 def organize_points(xyz: np.ndarray, intensity: np.ndarray, row: np.ndarray, col: np.ndarray, ok: np.ndarray,
                     shape: tuple[int, int], pose: np.ndarray | None = None) -> Organized:
-    """Place points into (H, W) cells, the nearest return winning a shared cell.
+    """Place points into (H, W) cells, the nearest return winning a shared cell (`organize.place_points`).
 
     xyz : (N, 3) metres, sensor frame; intensity : (N,) canonical 0..1; row, col : (N,) int64;
     ok : (N,) bool, points to place (finite); pose : (4, 4) sensor -> world (identity if None).
     """
-    h, w = shape
-    cell = row * w + col                                                    # (N,) flat index
-    rng = np.linalg.norm(xyz, axis=1)                                       # (N,) metres
-    winners, counts = nearest_per_cell(cell, rng, ok)
-    valid = np.zeros(h * w, dtype=bool)
-    valid[cell[winners]] = True
-    winner = np.zeros(h * w, dtype=np.int64)
-    winner[cell[winners]] = winners
-    img = np.zeros((h * w, 3), dtype=np.float32)
-    img[cell[winners]] = xyz[winners]
-    inten = np.zeros(h * w, dtype=np.float32)
-    inten[cell[winners]] = intensity[winners]
-    return Organized(xyz=img.reshape(h, w, 3), intensity=inten.reshape(h, w), valid=valid.reshape(h, w),
-                     winner=winner.reshape(h, w), point_cell=np.where(ok, cell, 0).astype(np.int64),
-                     point_has_cell=ok.copy(), unique_share=int((counts == 1).sum()) / max(int(ok.sum()), 1),
-                     sensor_to_world=np.eye(4) if pose is None else np.asarray(pose, np.float64))
+    cell = row * shape[1] + col                                             # (N,) flat index
+    return place_points(xyz, np.asarray(intensity, np.float32), cell, ok.copy(), shape,
+                        np.eye(4) if pose is None else np.asarray(pose, np.float64))
 
 
 def unique_share(scan) -> float:
