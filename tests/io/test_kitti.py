@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from conftest import data_root
+from helpers import data_root
 from curbnet.classes import CAR, ROAD
 from curbnet.cli import main
 from curbnet.errors import CurbnetInputError

@@ -4,7 +4,7 @@ import pytest
 from curbnet.errors import CurbnetInputError
 from curbnet.io import OrganizedSequence, load_sequence, write_organized_frame, write_poses
 from curbnet.io.organized import read_pcd
-from conftest import random_scan
+from helpers import random_scan
 
 
 def write_seq(root, n=2):

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import random_scan
+from helpers import random_scan
 from curbnet.errors import CurbnetInputError
 from curbnet.io import OrganizedSequence, write_organized_frame, write_poses
 from curbnet.io.organized import SENSOR_FILE, read_layout

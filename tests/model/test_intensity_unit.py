@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import random_scan
+from helpers import random_scan
 from curbnet.model.checkpoint import load_checkpoint
 from curbnet.model.inputs import NormStats, compute_stats, normalize, raw_channels, scan_to_tensor
 from curbnet.model.predict import DEFAULT_CHECKPOINT

@@ -14,14 +14,10 @@ from pathlib import Path
 
 import pytest
 
+from helpers import free_port
+
 MOSQUITTO = shutil.which("mosquitto") or next((p for p in ("/usr/sbin/mosquitto", "/usr/bin/mosquitto") if Path(p).exists()), None)
 SIM = ("intersection", 6, 0)     # scenario, frames, seed of the shared simulated run
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Broker:

@@ -81,7 +81,7 @@ def test_broker_killed_and_restarted_stream_goes_on_drops_counted(broker, sim_ru
 
 
 def test_unreachable_broker_never_blocks_and_counts_unsent():
-    from conftest import free_port
+    from helpers import free_port
     pub = MqttPublisher("127.0.0.1", free_port(), PublisherConfig(queue_size=10, reconnect_min_s=0.1, reconnect_max_s=0.2))
     t0 = time.perf_counter()
     for i in range(100):
