@@ -160,8 +160,10 @@ def error_line(exc: BaseException) -> str:
 # detect over many sequences
 
 def is_sequence(path: Path) -> bool:
-    """A sequence folder has lidar/ (PandaSet devkit or organized layout; curbnet.io.load_sequence)."""
-    return (Path(path) / "lidar").is_dir()
+    """A folder curbnet.io.load_sequence reads (PandaSet, organized, KITTI, plain clouds), or one
+    with lidar/ (which fails loudly as its own task if it does not read)."""
+    from .io import sequence_kind
+    return (Path(path) / "lidar").is_dir() or sequence_kind(path) is not None
 
 
 def find_sequences(paths: Iterable[str | Path], exclude: Path | None = None) -> list[tuple[str, Path]]:
@@ -180,7 +182,7 @@ def find_sequences(paths: Iterable[str | Path], exclude: Path | None = None) -> 
         subs = sorted(q for q in p.iterdir() if q.is_dir() and not q.name.startswith(".")
                       and (exclude is None or q.resolve() != exclude.resolve()))
         if not any(is_sequence(q) for q in subs):
-            raise CurbnetInputError(p, "neither a sequence (lidar/) nor a folder of sequences (*/lidar/)")
+            raise CurbnetInputError(p, "neither a sequence nor a folder of sequences")
         found += [(q.name, q) for q in subs]
     seen: dict[str, Path] = {}
     for name, p in found:
@@ -202,6 +204,7 @@ class DetectTask:
     checkpoint: str | None     # RangeNet checkpoint for labels "model" (None: shipped)
     threads: int = 1           # torch threads in the worker
     with_map: bool = True
+    sensor: str | None = None  # sensor profile for KITTI / plain clouds (curbnet.io.load_sequence)
 
 
 def complete(out: Path, labels: str, config) -> bool:
@@ -235,7 +238,7 @@ def detect_task(task: DetectTask) -> dict:
     from .runner import detect_sequence, make_detector
     t0, c0 = time.perf_counter(), time.process_time()
     try:
-        seq = load_sequence(task.data)
+        seq = load_sequence(task.data, task.sensor)
         det = make_detector(task.labels, task.config, Path(task.checkpoint) if task.checkpoint else None, task.threads)
         with atomic_dir(task.out) as tmp:
             summary = detect_sequence(seq, det, tmp, task.labels, task.config, task.data, task.with_map, progress=False)
@@ -247,13 +250,13 @@ def detect_task(task: DetectTask) -> dict:
 
 def detect_many(paths: Sequence[str | Path], out: Path, labels: str, config, checkpoint: Path | None = None,
                 threads: int = 1, with_map: bool = True, workers: int = 0, scheduler: str | None = None,
-                resume: bool = False, progress: bool = True) -> dict:
+                resume: bool = False, progress: bool = True, sensor: str | None = None) -> dict:
     """Detect every sequence under `paths` into OUT/<name>/ on the chosen executor; writes and
     returns the run summary OUT/run.json (per sequence: status, frames, seconds, error)."""
     out = Path(out)
     seqs = find_sequences(paths, exclude=out)
     tasks = [DetectTask(name, str(p), str(out / name), labels, config, str(checkpoint) if checkpoint else None,
-                        threads, with_map) for name, p in seqs]
+                        threads, with_map, sensor) for name, p in seqs]
     todo = [t for t in tasks if not (resume and complete(Path(t.out), labels, config))]
     t0 = time.perf_counter()
     done: dict[str, dict] = {}

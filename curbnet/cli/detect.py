@@ -12,6 +12,8 @@ from ..fleet import complete, detect_many, is_sequence
 from ..io import load_sequence
 from ..runner import detect_sequence, make_detector
 
+SENSOR_HELP = ("sensor profile for KITTI .bin and plain .pcd/.ply input: pandar64, hdl64 or a profile YAML "
+               "(default: hdl64 for .bin; for clouds sensor.yaml beside them, or one found from a ring field)")
 THREADS_HELP = ("torch threads for the CNN (1: as fast on an idle 2-core machine, and 2 threads stall when "
                 "another process shares the cores)")
 
@@ -19,7 +21,8 @@ THREADS_HELP = ("torch threads for the CNN (1: as fast on an idle 2-core machine
 def add_parser(sub) -> None:
     p = sub.add_parser("detect", help="detect and track curbs in every frame of a sequence (or of many)")
     p.add_argument("data", type=Path, nargs="+",
-                   help="a PandaSet sequence folder or organized folder (writes OUT/<frame>.npz); or a folder of "
+                   help="a sequence folder: PandaSet, organized, SemanticKITTI / KITTI (velodyne/*.bin or loose .bin "
+                        "files) or plain .pcd / .ply clouds (writes OUT/<frame>.npz); or a folder of "
                         "sequences, or several folders (writes OUT/<sequence>/ for each and OUT/run.json)")
     p.add_argument("--out", type=Path, required=True, help="output folder: <frame>.npz and summary.json")
     p.add_argument("--labels", choices=("gt", "model"), default="model",
@@ -28,6 +31,7 @@ def add_parser(sub) -> None:
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
     p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    p.add_argument("--sensor", default=None, help=SENSOR_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
     p.add_argument("--workers", type=int, default=0,
@@ -48,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     if args.mcap is not None:
         raise CurbnetInputError("--mcap", "logs one sequence; give one sequence folder, not many")
     res = detect_many(args.data, args.out, args.labels, cfg, args.checkpoint, args.threads, not args.no_map,
-                      args.workers, args.scheduler, args.resume)
+                      args.workers, args.scheduler, args.resume, sensor=args.sensor)
     for r in res["sequences"]:
         tail = {"ok": f"{r['frames']} frames, {r['seconds']:.1f} s", "skipped": "complete, skipped (--resume)",
                 "failed": f"FAILED: {r['error']}"}[r["status"]]
@@ -63,7 +67,7 @@ def _one(args: argparse.Namespace, cfg: DetectorConfig) -> int:
     if args.resume and complete(args.out, args.labels, cfg):
         print(f"{args.out}: complete, skipped (--resume)")
         return 0
-    seq = load_sequence(args.data[0])
+    seq = load_sequence(args.data[0], args.sensor)
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
     sinks = []
     if args.mcap is not None:
