@@ -43,18 +43,19 @@ def median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
 
 
 def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True, *,
-                    sinks=()) -> dict:
+                    sinks=(), progress: bool = True) -> dict:
     """Run `det` over every frame of `seq`: OUT/<frame>.npz, OUT/summary.json and OUT/map.png.
 
     sinks: more per-frame consumers of the results (the MQTT stream, an MCAP log): each has
     add(scan, result), called after each frame, and close(summary), called in order at the end
     before summary.json is written (a sink may add its own keys). On failure the caller aborts them.
+    `progress=False` hides the per-frame bar (curbnet.fleet's workers run many sequences at once).
     Returns the summary (frames, names, median ms per stage, map counts, the resolved config).
     """
     timings: list[dict[str, float]] = []
     names: list[str] = []
     seq_map = SequenceMap() if with_map else None
-    for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=len(seq) < 5):
+    for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=not progress or len(seq) < 5):
         if labels == "gt" and scan.labels is None:
             raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
         r = det.process(scan)
