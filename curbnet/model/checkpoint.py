@@ -4,6 +4,10 @@ A checkpoint is one `torch.save`d dict of plain types and tensors, so `torch.loa
 reads it safely: format tag, model config, class table, input normalization (with its channel
 names), code version, the training config and metrics it came from, the curb score's calibration
 (Platt a, b; absent = uncalibrated) and the state dict.
+
+The normalization records the unit of the intensity channel (`inputs.NormStats.intensity_unit`;
+RangeNet's is a ratio within the scan, unit-free); checkpoints of the points layout written
+before it was recorded were trained on PandaSet's raw 0..255 intensity and read as "pandaset 0..255".
 """
 from __future__ import annotations
 

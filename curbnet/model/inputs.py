@@ -17,6 +17,12 @@ Each is standardized with a mean and std measured on the training scans and stor
 checkpoint; cells without a return are 0 in every channel after normalization, so the valid
 channel alone tells the network where there is nothing. The 3-D baselines (curbnet.model3d) voxelize
 points and keep their own layout, POINT_CHANNELS (`raw_channels`).
+
+Intensity unit. Scans carry canonical reflectivity 0..1 (curbnet.sensors.profile). RangeNet's
+intensity channel is a ratio within the scan (INTENSITY_RATIO): no unit at all. The points layout
+sees intensity in the unit its network was trained in, recorded with its normalization
+(`NormStats.intensity_unit`): "pandaset 0..255" (canonical x 255, the default, and what checkpoints
+from before the unit was recorded were trained on: PandaSet's raw intensity) or "reflectivity 0..1".
 """
 from __future__ import annotations
 
@@ -33,6 +39,30 @@ from ..stages import ground as ground_mod
 CHANNELS = ("range", "height", "slope", "ground", "intensity", "valid")
 POINT_CHANNELS = ("x", "y", "z", "range", "intensity", "valid")   # curbnet.model3d's point features
 LAYOUTS = (CHANNELS, POINT_CHANNELS)
+# intensity unit of the points layout -> factor from canonical reflectivity (0..1) to that unit
+INTENSITY_UNITS = {"pandaset 0..255": 255.0, "reflectivity 0..1": 1.0}
+LEGACY_UNIT = "pandaset 0..255"      # what checkpoints without a recorded unit were trained on
+INTENSITY_RATIO = "ratio to the scan's ground median"   # RangeNet's (CHANNELS) intensity: unit-free
+
+
+def intensity_factor(unit: str, source: str = "normalization") -> float:
+    """Factor from canonical reflectivity to `unit` (one of INTENSITY_UNITS)."""
+    if unit not in INTENSITY_UNITS:
+        raise CurbnetInputError(source, f"intensity unit {unit!r} is not one of {sorted(INTENSITY_UNITS)}")
+    return INTENSITY_UNITS[unit]
+
+
+def model_intensity(scan_intensity: np.ndarray, unit: str) -> np.ndarray:
+    """float32 intensity in a network's unit from canonical reflectivity (same shape)."""
+    f = intensity_factor(unit)
+    return scan_intensity if f == 1.0 else (scan_intensity * np.float32(f)).astype(np.float32, copy=False)
+
+
+def default_unit(channels: tuple[str, ...]) -> str:
+    """The intensity unit a layout's network sees unless recorded otherwise."""
+    return INTENSITY_RATIO if tuple(channels) == CHANNELS else LEGACY_UNIT
+
+
 SLOPE_DR_M = 0.05        # m, added to |dr| in the slope channel (a vertical face: dz / 5 cm)
 SLOPE_MAX = 5.0          # 1, |slope| clip
 INTENSITY_MAX = 20.0     # 1, clip of the intensity ratio
@@ -44,11 +74,19 @@ class NormStats:
 
     mean: tuple[float, ...]
     std: tuple[float, ...]
-    channels: tuple[str, ...] = field(default=CHANNELS)
+    intensity_unit: str | None = None   # the points layout's unit (INTENSITY_UNITS); CHANNELS: INTENSITY_RATIO; None: the layout's default
+    channels: tuple[str, ...] = field(default=POINT_CHANNELS)
 
     def __post_init__(self) -> None:
         if tuple(self.channels) not in LAYOUTS:
             raise CurbnetInputError("normalization", f"unknown input channels {list(self.channels)}")
+        if self.intensity_unit is None:
+            object.__setattr__(self, "intensity_unit", default_unit(self.channels))
+        if tuple(self.channels) == CHANNELS:
+            if self.intensity_unit != INTENSITY_RATIO:
+                raise CurbnetInputError("normalization", f"RangeNet's intensity is the {INTENSITY_RATIO}, not {self.intensity_unit!r}")
+        else:
+            intensity_factor(self.intensity_unit)
         if len(self.mean) != len(self.channels) or len(self.std) != len(self.channels):
             raise CurbnetInputError("normalization", f"needs {len(self.channels)} means and stds ({', '.join(self.channels)}), "
                                     f"got {len(self.mean)} and {len(self.std)}")
@@ -60,7 +98,8 @@ class NormStats:
         return (np.asarray(self.mean, np.float32)[:, None, None], np.asarray(self.std, np.float32)[:, None, None])
 
     def to_dict(self) -> dict:
-        return {"channels": list(self.channels), "mean": list(self.mean), "std": list(self.std)}
+        return {"channels": list(self.channels), "mean": list(self.mean), "std": list(self.std),
+                "intensity_unit": self.intensity_unit}
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "normalization", channels: tuple[str, ...] | None = None) -> "NormStats":
@@ -70,14 +109,19 @@ class NormStats:
             want = list(channels) if channels is not None else [list(c) for c in LAYOUTS]
             raise CurbnetInputError(source, f"input channels {list(names)} differ from curbnet's {want} "
                                             "(a checkpoint of an older release: retrain it with `curbnet train`)")
-        return cls(tuple(float(v) for v in d["mean"]), tuple(float(v) for v in d["std"]), names)
+        unit = str(d.get("intensity_unit", default_unit(names)))   # none recorded: PandaSet's 0..255
+        if names != CHANNELS:
+            intensity_factor(unit, source)
+        return cls(tuple(float(v) for v in d["mean"]), tuple(float(v) for v in d["std"]), unit, names)
 
 
-def raw_channels(scan: Scan) -> np.ndarray:
-    """(C, H, W) float32 unnormalized POINT_CHANNELS (x, y, z, range, intensity, valid); 0 where there is no return."""
+def raw_channels(scan: Scan, intensity_unit: str = LEGACY_UNIT) -> np.ndarray:
+    """(C, H, W) float32 unnormalized POINT_CHANNELS (x, y, z, range, intensity, valid), intensity in
+    `intensity_unit`; 0 where there is no return."""
     xyz = np.moveaxis(scan.xyz, -1, 0)                         # (3, H, W) m, sensor frame
     rng = np.sqrt((xyz * xyz).sum(0))                          # (H, W) m
-    return np.concatenate([xyz, rng[None], scan.intensity[None], scan.valid[None]], 0).astype(np.float32)
+    inten = model_intensity(scan.intensity, intensity_unit)    # (H, W) in the network's unit
+    return np.concatenate([xyz, rng[None], inten[None], scan.valid[None]], 0).astype(np.float32)
 
 
 def input_rows(scan: Scan, ground: ground_mod.GroundModel | None = None, first_row: int = 0,
@@ -134,10 +178,12 @@ def input_channels(scan: Scan, ground: ground_mod.GroundModel | None = None) -> 
     return np.ascontiguousarray(np.moveaxis(input_rows(scan, ground), -1, 0))
 
 
-def compute_stats(raws: Iterable[np.ndarray], channels: tuple[str, ...] = POINT_CHANNELS) -> NormStats:
+def compute_stats(raws: Iterable[np.ndarray], intensity_unit: str | None = None,
+                  channels: tuple[str, ...] = POINT_CHANNELS) -> NormStats:
     """Mean and std of each channel over the valid cells of (C, H, W) raw arrays (valid: over all cells).
 
-    channels : the layout of the arrays (CHANNELS for RangeNet's `input_channels`)."""
+    intensity_unit : the unit of the raws' intensity channel (points layout: `raw_channels`);
+        None: the layout's default. channels : the layout (CHANNELS for RangeNet's `input_channels`)."""
     n = 0.0
     s = np.zeros(len(channels))
     s2 = np.zeros(len(channels))
@@ -157,7 +203,8 @@ def compute_stats(raws: Iterable[np.ndarray], channels: tuple[str, ...] = POINT_
     std = np.sqrt(np.maximum(s2 / n - mean ** 2, 1e-12))
     p = vsum / nall                                            # share of valid cells
     mean[-1], std[-1] = p, max(np.sqrt(p * (1 - p)), 1e-3)
-    return NormStats(tuple(float(v) for v in mean), tuple(float(max(v, 1e-6)) for v in std), tuple(channels))
+    return NormStats(tuple(float(v) for v in mean), tuple(float(max(v, 1e-6)) for v in std),
+                     intensity_unit or default_unit(channels), tuple(channels))
 
 
 def normalize(raw: np.ndarray, stats: NormStats) -> np.ndarray:

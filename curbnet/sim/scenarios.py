@@ -78,7 +78,6 @@ def _rng(scenario: str, seed: int) -> np.random.Generator:
 
 def _vary(scene: Scene, var: Variation, rng: np.random.Generator) -> None:
     """Redraw the scene parameters a variation sets (in place, before objects are placed)."""
-    from .generate import GROUND_INTENSITY
     u = lambda r: float(rng.uniform(*r))   # noqa: E731
     for k in range(2):
         hc = u(var.curb_h)
@@ -90,7 +89,7 @@ def _vary(scene: Scene, var: Variation, rng: np.random.Generator) -> None:
     scene.range_noise = u(var.range_noise)
     scene.row_drop_p = u(var.row_drop_p)
     gain = u(var.intensity_gain)
-    scene.ground_intensity = (GROUND_INTENSITY * gain * rng.uniform(*var.material_gain, GROUND_INTENSITY.shape)).astype(np.float32)
+    scene.ground_gain = (gain * rng.uniform(*var.material_gain, 14)).astype(np.float32)   # (14,) by class id
     scene.object_gain = gain
 
 

@@ -74,8 +74,8 @@ class Scene:
     mount_tilt: tuple = (0.0, 0.0)  # rad, (pitch, roll) of the sensor on the vehicle
     range_noise: float = 0.02    # m, std of the range noise
     row_drop_p: float = 0.0      # probability that a beam (row) returns nothing in a frame
-    ground_intensity: np.ndarray | None = None  # (14,) reflectivity per ground class id; None: generate.GROUND_INTENSITY
-    object_gain: float = 1.0     # reflectivity scale of the objects (drawn with ground_intensity)
+    ground_gain: np.ndarray | None = None  # (14,) factor on the sensor's ground reflectivity per class id; None: 1
+    object_gain: float = 1.0     # reflectivity scale of the objects (drawn with ground_gain)
 
     def __post_init__(self) -> None:
         self.index_gaps()

@@ -145,7 +145,7 @@ def test_parse_frames():
 
 
 def _saved(tmp_path, cfg=ModelConfig(widths=(8, 12), blocks=(0, 1))):
-    stats = compute_stats([s.raw for s in tiny_samples(2)], CHANNELS)
+    stats = compute_stats([s.raw for s in tiny_samples(2)], channels=CHANNELS)
     path = save_checkpoint(tmp_path / "m.pt", cfg.build(), cfg, stats, {"x": 1}, {"miou": 0.5})
     return path, stats
 
@@ -240,7 +240,7 @@ def test_overfit_one_scan():
     from curbnet.model.train.lightning import RangeNetModule, to_batch
     torch.manual_seed(0)
     s = tiny_samples(1)[0]
-    stats = compute_stats([s.raw])
+    stats = compute_stats([s.raw], channels=CHANNELS)
     x, y, c = (t[None] for t in to_batch(s, stats))  # noqa: F841
     loss_cfg = {"curb_loss": "bce", "curb_pos_weight": 3.0, "curb_weight": 1.0, "focal_gamma": 2.0, "focal_alpha": 0.75}
     m = RangeNetModule({"widths": [8, 12], "blocks": [0, 1]}, [1.0] * NUM_CLASSES, loss_cfg,
@@ -293,7 +293,7 @@ def test_curb_centred_crop_and_z_shift():
 def test_scan_to_tensor_matches_normalize():
     from curbnet.model.inputs import scan_to_tensor
     scan, _ = tiny_scan(6)
-    stats = compute_stats([input_channels(scan)], CHANNELS)
+    stats = compute_stats([input_channels(scan)], channels=CHANNELS)
     t = scan_to_tensor(scan, stats)
     assert t.shape == (6, 16, 64)
     np.testing.assert_allclose(t.numpy(), normalize(input_channels(scan), stats), atol=1e-5)
@@ -376,7 +376,7 @@ def test_first_row_below_skips_rows_above_the_horizon():
 def test_scan_to_tensor_rows_and_garbage_in_invalid_cells():
     from curbnet.model.inputs import scan_to_tensor
     scan, _ = tiny_scan(7)
-    stats = compute_stats([input_channels(scan)], CHANNELS)
+    stats = compute_stats([input_channels(scan)], channels=CHANNELS)
     ref = normalize(input_channels(scan), stats)                         # (C, H, W)
     dirty = scan.xyz.copy()
     dirty[~scan.valid] = np.nan                                          # allowed in cells without a return

@@ -110,12 +110,7 @@ def load_sim(scenarios: tuple[str, ...], sequences: int, frames: int, stride: in
     """
     from ... import sim
     from ...sim.generate import _frame_rng
-    key = ""
-    if cache_dir:
-        h = hashlib.sha1(variation.encode())
-        for f in sorted(Path(sim.__file__).parent.glob("*.py")):
-            h.update(f.read_bytes())
-        key = h.hexdigest()[:10]
+    key = f"{variation}_{sim.source_key()}" if cache_dir else ""
     out = []
     for i, name in enumerate(scenarios):
         for q in range(sequences):
