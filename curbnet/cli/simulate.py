@@ -1,4 +1,4 @@
-"""`curbnet simulate OUT --scenario NAME --frames N --seed S [--sensor hdl64] [--format kitti] [--bench]`."""
+"""`curbnet simulate OUT --scenario NAME --frames N --seed S [--variation unseen] [--sensor hdl64] [--format kitti] [--bench]`."""
 from __future__ import annotations
 
 import argparse
@@ -9,13 +9,13 @@ import numpy as np
 from ..errors import CurbnetInputError
 from ..sensors import SHIPPED, load_profile
 from ..sim.generate import _frame_rng, render, write_kitti_sequence, write_sequence
-from ..sim.scenarios import SCENARIOS, build_scene
+from ..sim.scenarios import SCENARIOS, VARIATIONS, build_scene
 
 
-def bench(scenario: str, frames: int, seed: int, sensor: str | None = None) -> float:
+def bench(scenario: str, frames: int, seed: int, sensor: str | None = None, variation: str = "default") -> float:
     """Median seconds per rendered scan (scene building excluded); prints it."""
     profile = load_profile(sensor)
-    scene = build_scene(scenario, seed, frames)
+    scene = build_scene(scenario, seed, frames, variation)
     times = []
     for i in range(frames):
         t0 = time.perf_counter()
@@ -32,12 +32,14 @@ def run(args: argparse.Namespace) -> int:
         raise CurbnetInputError("--frames", f"must be at least 1, got {args.frames}")
     profile = load_profile(args.sensor)
     if args.bench:
-        bench(args.scenario, args.frames, args.seed, profile)
+        bench(args.scenario, args.frames, args.seed, profile, args.variation)
         return 0
     if args.format == "kitti":
-        out = write_kitti_sequence(args.out, args.scenario, args.frames, args.seed, progress=True, sensor=profile)
+        out = write_kitti_sequence(args.out, args.scenario, args.frames, args.seed, progress=True, sensor=profile,
+                                   variation=args.variation)
     else:
-        out = write_sequence(args.out, args.scenario, args.frames, args.seed, progress=True, sensor=profile)
+        out = write_sequence(args.out, args.scenario, args.frames, args.seed, progress=True, sensor=profile,
+                             variation=args.variation)
     print(f"wrote {args.frames} {profile.name} scans of scenario {args.scenario!r} (seed {args.seed}) to {out} "
           f"({args.format} layout)")
     return 0
@@ -54,6 +56,9 @@ def add_parser(sub) -> None:
     p.add_argument("--scenario", default="straight", choices=list(SCENARIOS), help="street scenario")
     p.add_argument("--frames", type=int, default=20, help="number of scans (10 Hz)")
     p.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same scans")
+    p.add_argument("--variation", default="default", choices=list(VARIATIONS),
+                   help="scene and sensor parameter ranges: default; train (domain-randomized, what RangeNet "
+                        "trains on); unseen (every parameter outside the training ranges)")
     p.add_argument("--sensor", default="pandar64",
                    help=f"sensor profile: {' or '.join(SHIPPED)}, or a profile YAML (curbnet/sensors/*.yaml)")
     p.add_argument("--format", choices=("organized", "kitti"), default="organized",

@@ -215,7 +215,7 @@ def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, p
 
 
 def write_kitti_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, progress: bool = False,
-                         sensor: SensorProfile | str | None = "hdl64") -> Path:
+                         sensor: SensorProfile | str | None = "hdl64", variation: str = "default") -> Path:
     """Write a SemanticKITTI sequence folder, atomically as a whole: OUT/velodyne/NNNNNN.bin,
     OUT/labels/NNNNNN.label (SemanticKITTI ids), OUT/times.txt, OUT/calib.txt (KITTI's Tr),
     OUT/poses.txt (camera-0 poses, the first identity) and OUT/truth/NNNNNN.npz (exact truth: the
@@ -224,7 +224,7 @@ def write_kitti_sequence(out_dir: str | Path, scenario: str, frames: int, seed: 
     from ..io.kitti import write_kitti_frame, write_kitti_meta
     out_dir = Path(out_dir)
     profile = load_profile(sensor)
-    scene = build_scene(scenario, seed, frames)
+    scene = build_scene(scenario, seed, frames, variation)
     with atomic_dir(out_dir) as tmp:
         times, poses = [], []
         for i in tqdm(range(frames), desc=f"simulate {scenario}", unit="scan", disable=not progress):
