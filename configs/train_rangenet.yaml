@@ -1,7 +1,8 @@
 # RangeNet as shipped in curbnet/weights/rangenet.pt:  python train.py --config configs/train_rangenet.yaml
 # then calibrate its curb score on the validation frames:
 #   python -m curbnet.model.calibrate runs/train/rangenet/best.pt --out curbnet/weights/rangenet.pt
-# CPU, under 20 minutes wall clock including data loading (Lightning max_time stops the fit at 15 min).
+# CPU: the fit stops at 15 min (trainer.max_minutes); converting and rendering the data into a cold
+# cache took another 8 min on the shared machine (23 min wall for the shipped run; 15 with the cache warm).
 # Inputs that mean the same on any sensor (curbnet.model.inputs.CHANNELS); synthetic streets drawn
 # from the "train" variation (curbnet.sim.scenarios.VARIATIONS: curbs 4-25 cm, crowns, cross-slopes,
 # mounts 1.5-2.2 m tilted up to 2 deg, noise, beam dropout, reflectivity units, parking).
