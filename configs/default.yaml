@@ -32,7 +32,7 @@ ground:  # GroundConfig (curbnet.stages.ground): the label-free split, used when
   back_tol: 0.1  # m, a cell closer than the previous ground cell by more than this is not ground
   road_step: 0.03  # m, a rise above the ground's line this high ends the ego's road in a column (the road angles' road surface)
 split:  # SplitConfig (curbnet.stages.roi): how the hybrid's CNN refines the ground model's split
-  veto_confidence: 0.8  # 1, class probability above which an off-road class takes back weak ground
+  veto_confidence: 0.3  # 1, class probability above which an off-road class takes back weak ground (0.8 / 0.5 / 0.3 compared on validation only: 002 frames 45-49, sim seeds 50000-50003 of the train variation; 0.3 best on each)
   sidewalk_confidence: 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable (road angles)
 road_angles:  # RoadAnglesConfig (curbnet.stages.road_angles)
   sector_deg: 1.0  # deg, width of one beam sector

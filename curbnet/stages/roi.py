@@ -118,7 +118,8 @@ def cell_points(xyz: np.ndarray, mask: np.ndarray) -> np.ndarray:
 class SplitConfig:
     """How a network's classes refine the ground model's split (`split_from_ground`)."""
 
-    veto_confidence: float = 0.8      # 1, class probability above which an off-road class takes back weak ground
+    veto_confidence: float = 0.3      # 1, class probability above which an off-road class takes back weak ground
+                                      # (chosen on validation data: 002 frames 45-49, sim seeds 50000-50003)
     sidewalk_confidence: float = 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable
 
     def check(self) -> None:

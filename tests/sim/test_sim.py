@@ -203,7 +203,8 @@ def test_variations_draw_inside_their_ranges_and_unseen_lies_outside_train():
     for name in ("curb_h", "crown", "cross_slope", "mount_m", "tilt_deg", "range_noise", "row_drop_p", "intensity_gain"):
         lo, hi = getattr(train, name)
         ulo, uhi = getattr(unseen, name)
-        assert ulo > hi or uhi < lo, name                         # every generalization parameter is outside training
+        assert ulo >= hi or uhi <= lo, name                       # every generalization parameter is outside training
+                                                                  # (a shared end point has probability 0)
     plain = build_scene("curve", 4, 3)
     for seed in range(4):
         s = build_scene("curve", seed, 3, "train")
@@ -224,7 +225,8 @@ def test_randomized_street_keeps_exact_truth():
     near = truth.curb & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) < 20)
     lines = np.concatenate([truth.left, truth.right])
     d, _ = cKDTree(lines).query(scan.xyz[near][:, :2].astype(np.float64))
-    assert near.sum() > 50 and np.median(d) < 0.15
+    # a sloped face spreads the curb over its horizontal run (sides[:, 3], up to ~0.7 m at 20 deg)
+    assert near.sum() > 50 and np.median(d) < 0.15 + scene.sides[:, 3].max()
     road = scan.valid & (scan.labels == C.ROAD) & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) < 6)
     assert abs(-np.median(scan.xyz[..., 2][road]) - scene.mount_m) < 0.15
     assert scan.valid.mean() > 0.5
