@@ -109,7 +109,7 @@ def test_cnn_refines_only_weak_ground():
     sure = np.ones((h, w), np.float32)
     s = split_from_ground(gm, valid, valid, labels, sure, SplitConfig())
     assert (s.on_road == ~weak).all()                                   # ...it takes back the weak row only
-    unsure = np.full((h, w), 0.5, np.float32)
+    unsure = np.full((h, w), 0.9 * SplitConfig().veto_confidence, np.float32)
     assert split_from_ground(gm, valid, valid, labels, unsure, SplitConfig()).on_road.all()
     side = np.full((h, w), C.SIDEWALK, np.uint8)
     s = split_from_ground(gm, valid, valid, side, sure, SplitConfig())
