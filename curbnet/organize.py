@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from . import pandar64
+from .errors import CurbnetInputError
 
 # Optical centre in the pose frame (x right, y forward, z up), metres, and the sensor's tilt.
 EXTRINSIC_OFFSET_M = np.array([0.0023, 0.7823, 1.8573])
@@ -64,7 +65,13 @@ class PoseTrack:
         self.times = np.asarray(times, dtype=np.float64)          # (F,) seconds
         self.pose_to_world = np.asarray(pose_to_world, float)     # (F, 4, 4) pose frame -> world
         self.mount = mount_transform() if mount is None else mount  # (4, 4) sensor -> pose frame
-        self._slerp = Slerp(self.times, Rotation.from_matrix(self.pose_to_world[:, :3, :3]))
+        if self.times.ndim != 1 or self.times.size == 0 or self.pose_to_world.shape != (self.times.size, 4, 4):
+            raise CurbnetInputError("poses", f"{self.times.shape} times for {self.pose_to_world.shape} poses")
+        if not (np.diff(self.times) > 0).all():
+            raise CurbnetInputError("poses", "pose times must increase strictly")
+        rotations = Rotation.from_matrix(self.pose_to_world[:, :3, :3])
+        # One pose (a one-frame sequence) holds at every time; Slerp needs two.
+        self._slerp = Slerp(self.times, rotations) if self.times.size > 1 else (lambda t: rotations[np.zeros(len(t), int)])
 
     def sensor_to_world(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rotations (N, 3, 3) and translations (N, 3) of sensor -> world at times t (N,)."""

@@ -18,6 +18,7 @@ from .. import pandar64
 from ..errors import CurbnetInputError
 from ..scan import Scan
 from .atomic import atomic_path
+from .validate import finite_number, read_json
 
 FIELDS = ("x", "y", "z", "intensity")
 
@@ -33,30 +34,121 @@ def write_pcd(path: str | Path, scan: Scan) -> None:
         pc.save(tmp)
 
 
+PCD_ENCODINGS = ("binary", "binary_compressed", "ascii")
+MAX_RANGE_M = 1000.0      # m from the sensor; farther is no lidar return (a Pandar64 reaches 200 m)
+MAX_HEADER_LINES = 10     # VERSION FIELDS SIZE TYPE COUNT WIDTH HEIGHT VIEWPOINT POINTS DATA
+
+
+def _pcd_header(path: Path, raw: bytes) -> tuple[dict[str, list[str]], int]:
+    """The PCD header's lines by keyword, and the byte offset where the data starts (after DATA)."""
+    head: dict[str, list[str]] = {}
+    pos = 0
+    lines = 0
+    while pos < len(raw) and lines <= MAX_HEADER_LINES:
+        nl = raw.find(b"\n", pos)
+        if nl < 0:
+            break
+        line = raw[pos:nl]
+        pos = nl + 1
+        try:
+            text = line.decode("ascii").strip()
+        except UnicodeDecodeError:
+            raise CurbnetInputError(path, "corrupt PCD header (not ASCII)") from None
+        if not text or text.startswith("#"):
+            continue
+        lines += 1
+        key, *values = text.split()
+        if key.upper() in head:
+            raise CurbnetInputError(path, f"corrupt PCD header ({key} given twice)")
+        head[key.upper()] = values
+        if key.upper() == "DATA":
+            return head, pos
+    raise CurbnetInputError(path, f"corrupt PCD header (no DATA line within {MAX_HEADER_LINES} header lines)")
+
+
+def check_pcd_layout(path: Path, head: dict[str, list[str]], data_bytes: bytes) -> None:
+    """The header's fields, types, sizes and counts, and the data's size against POINTS."""
+    import struct
+    fields, sizes, types, counts = (head.get(k, []) for k in ("FIELDS", "SIZE", "TYPE", "COUNT"))
+    if not (len(fields) == len(sizes) == len(types) == len(counts)) or not fields:
+        raise CurbnetInputError(path, f"PCD header lists {len(fields)} FIELDS, {len(sizes)} SIZE, "
+                                      f"{len(types)} TYPE, {len(counts)} COUNT entries (one per field)")
+    if len(set(fields)) != len(fields):
+        raise CurbnetInputError(path, f"PCD FIELDS repeat a name: {' '.join(fields)}")
+    missing = [f for f in FIELDS if f not in fields]
+    if missing:
+        raise CurbnetInputError(path, f"PCD lacks fields {missing}, has {fields}")
+    for f in FIELDS:
+        k = fields.index(f)
+        if types[k] != "F" or sizes[k] not in ("4", "8") or counts[k] != "1":
+            raise CurbnetInputError(path, f"PCD field {f} is TYPE {types[k]} SIZE {sizes[k]} COUNT {counts[k]}; "
+                                          "it must be one float (TYPE F, SIZE 4 or 8, COUNT 1)")
+    try:
+        itemsize = sum(int(s) * int(c) for s, c in zip(sizes, counts))
+        width, height, points = (int(head.get(k, ["?"])[0]) for k in ("WIDTH", "HEIGHT", "POINTS"))
+    except ValueError:
+        raise CurbnetInputError(path, "corrupt PCD header (SIZE, COUNT, WIDTH, HEIGHT, POINTS must be integers)") from None
+    if points != width * height:
+        raise CurbnetInputError(path, f"PCD POINTS {points} is not WIDTH x HEIGHT = {width} x {height}")
+    encoding = head["DATA"][0] if head["DATA"] else ""
+    if encoding not in PCD_ENCODINGS:
+        raise CurbnetInputError(path, f"PCD DATA {encoding!r} is none of {', '.join(PCD_ENCODINGS)}")
+    if encoding == "binary" and len(data_bytes) != points * itemsize:
+        raise CurbnetInputError(path, f"PCD data is {len(data_bytes)} bytes; {points} points of {itemsize} bytes "
+                                      f"need {points * itemsize}")
+    if encoding == "binary_compressed":
+        if len(data_bytes) < 8:
+            raise CurbnetInputError(path, "PCD compressed data is truncated")
+        packed, unpacked = struct.unpack("II", data_bytes[:8])
+        if packed + 8 != len(data_bytes) or unpacked != points * itemsize:
+            raise CurbnetInputError(path, f"PCD compressed data declares {packed} -> {unpacked} bytes; the file holds "
+                                          f"{len(data_bytes) - 8}, and {points} points need {points * itemsize}")
+
+
 def read_pcd(path: str | Path, shape: tuple[int, int] | None = (pandar64.H, pandar64.W)):
-    """Read an organized PCD. Returns xyz (H, W, 3) float32, intensity (H, W) float32, valid (H, W) bool."""
+    """Read an organized PCD. Returns xyz (H, W, 3) float32, intensity (H, W) float32, valid (H, W) bool.
+
+    The header is checked against the data (fields, float types, sizes, POINTS = WIDTH x HEIGHT, the
+    data's length), and the values against the layout: a cell is a return (finite x y z, finite
+    intensity >= 0, not exactly at the origin, within MAX_RANGE_M) or no return (x y z all NaN).
+    """
     path = Path(path)
     if not path.is_file():
         raise CurbnetInputError(path, "file not found")
+    raw = path.read_bytes()
+    head, start = _pcd_header(path, raw)
+    check_pcd_layout(path, head, raw[start:])
     try:
-        pc = PointCloud.from_path(path)
+        import io
+        pc = PointCloud.from_fileobj(io.BytesIO(raw))
         h, w = int(pc.metadata.height), int(pc.metadata.width)
-        missing = [f for f in FIELDS if f not in pc.fields]
-        if missing:
-            raise CurbnetInputError(path, f"PCD lacks fields {missing}, has {list(pc.fields)}")
         data = pc.numpy(FIELDS).astype(np.float32)
-    except CurbnetInputError:
-        raise
-    except Exception as exc:  # pypcd4 raises many kinds on truncated or garbled files
-        raise CurbnetInputError(path, f"corrupt PCD ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    except Exception as exc:  # pypcd4 raises many kinds on garbled files
+        raise CurbnetInputError(path, f"corrupt PCD ({type(exc).__name__}: {exc})".splitlines()[0][:200]) from None
     if h < 2 or data.shape[0] != h * w:
         raise CurbnetInputError(path, f"not an organized PCD: HEIGHT {h} WIDTH {w}, {data.shape[0]} points")
     if shape is not None and (h, w) != tuple(shape):
         raise CurbnetInputError(path, f"expected HEIGHT {shape[0]} WIDTH {shape[1]}, got HEIGHT {h} WIDTH {w}")
     data = data.reshape(h, w, 4)
-    valid = np.isfinite(data[..., :3]).all(-1)
+    finite = np.isfinite(data[..., :3])                                   # (H, W, 3) bool
+    valid = finite.all(-1)                                                # (H, W) bool, a return
+    nan = np.isnan(data[..., :3])
+    if not (valid | nan.all(-1)).all():
+        n = int((~(valid | nan.all(-1))).sum())
+        raise CurbnetInputError(path, f"{n} cells hold infinite or partly-NaN x y z (no return is x y z all NaN)")
     if not valid.any():
         raise CurbnetInputError(path, "empty scan: no finite point")
+    inten = data[..., 3][valid]
+    if not (np.isfinite(inten).all() and inten.min() >= 0):
+        raise CurbnetInputError(path, "a return's intensity is NaN, infinite or negative")
+    xyz_v = data[..., :3][valid].astype(np.float64)                      # (M, 3) m
+    at_origin = int((xyz_v == 0).all(1).sum())
+    if at_origin:
+        raise CurbnetInputError(path, f"{at_origin} returns lie exactly at the origin (0, 0, 0): not lidar returns "
+                                      "(no return is NaN in this layout)")
+    reach = float(np.sqrt((xyz_v ** 2).sum(1)).max())
+    if reach > MAX_RANGE_M:
+        raise CurbnetInputError(path, f"a return lies {reach:.3g} m from the sensor (limit {MAX_RANGE_M:.0f} m)")
     xyz = np.where(valid[..., None], data[..., :3], 0).astype(np.float32)
     intensity = np.where(valid & np.isfinite(data[..., 3]), data[..., 3], 0).astype(np.float32)
     return xyz, intensity, valid
@@ -67,23 +159,49 @@ def write_labels(path: str | Path, labels: np.ndarray) -> None:
         Image.fromarray(labels.astype(np.uint8), mode="L").save(tmp, format="PNG")
 
 
+def check_png_chunks(path: Path, raw: bytes) -> None:
+    """Every PNG chunk's CRC-32 (Pillow checks none over the image data), and the IEND at the end."""
+    import struct
+    import zlib
+    if raw[:8] != b"\x89PNG\r\n\x1a\n":
+        raise CurbnetInputError(path, "corrupt PNG (not a PNG signature)")
+    pos = 8
+    while True:
+        if pos + 12 > len(raw):
+            raise CurbnetInputError(path, "corrupt PNG (truncated chunk)")
+        length, kind = struct.unpack(">I4s", raw[pos:pos + 8])
+        end = pos + 8 + length
+        if end + 4 > len(raw):
+            raise CurbnetInputError(path, "corrupt PNG (truncated chunk)")
+        if zlib.crc32(raw[pos + 4:end]) != struct.unpack(">I", raw[end:end + 4])[0]:
+            raise CurbnetInputError(path, f"corrupt PNG (CRC mismatch in chunk {kind!r})")
+        pos = end + 4
+        if kind == b"IEND":
+            if pos != len(raw):
+                raise CurbnetInputError(path, f"corrupt PNG ({len(raw) - pos} bytes after IEND)")
+            return
+
+
 def read_labels(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
-    """(H, W) uint8 curbnet ids from a PNG; a clear error for a bad file or size."""
+    """(H, W) uint8 curbnet ids from a PNG; a clear error for a bad file (chunk CRCs checked), size or id."""
     path = Path(path)
+    if not path.is_file():
+        raise CurbnetInputError(path, "file not found")
+    raw = path.read_bytes()
+    check_png_chunks(path, raw)
     try:
-        with Image.open(path) as im:
-            im.load()
+        import io
+        with Image.open(io.BytesIO(raw), formats=["PNG"]) as im:
             if im.mode not in ("L", "P"):
                 raise CurbnetInputError(path, f"label PNG must be 8-bit grey, got mode {im.mode}")
+            if (im.height, im.width) != tuple(shape):
+                raise CurbnetInputError(path, f"label image is {im.width}x{im.height}, scan is {shape[1]}x{shape[0]}")
+            im.load()
             labels = np.asarray(im, dtype=np.uint8)
     except CurbnetInputError:
         raise
-    except FileNotFoundError:
-        raise CurbnetInputError(path, "file not found") from None
     except Exception as exc:
         raise CurbnetInputError(path, f"corrupt PNG ({type(exc).__name__})") from None
-    if labels.shape != tuple(shape):
-        raise CurbnetInputError(path, f"label image is {labels.shape[1]}x{labels.shape[0]}, scan is {shape[1]}x{shape[0]}")
     if labels.max() > 13:
         raise CurbnetInputError(path, f"label id {int(labels.max())} is not a curbnet id (0..13)")
     return labels
@@ -118,6 +236,39 @@ def read_organized_frame(pcd_path: str | Path, label_path: str | Path | None = N
                 timestamp, name=pcd_path.stem, source=str(pcd_path))
 
 
+RIGID_TOL = 1e-6   # |R^T R - I| and |det R - 1| allowed in a pose's rotation part
+
+
+def read_poses(path: Path) -> dict[str, tuple[float, np.ndarray]]:
+    """poses.json -> {name: (timestamp s, (4, 4) sensor -> world)}; every entry checked.
+
+    An entry is {"name": str, "timestamp": finite number, "pose": 4x4 finite numbers, a rigid
+    transform (orthonormal rotation, det +1, last row 0 0 0 1)}; names are unique.
+    """
+    body = read_json(path, "poses file")
+    if not isinstance(body, list):
+        raise CurbnetInputError(path, f"poses file must be a list of {{name, timestamp, pose}}, got {type(body).__name__}")
+    poses: dict[str, tuple[float, np.ndarray]] = {}
+    for k, entry in enumerate(body):
+        if not isinstance(entry, dict) or not {"name", "timestamp", "pose"} <= set(entry):
+            raise CurbnetInputError(path, f"entry {k} must be an object with name, timestamp and pose")
+        name, ts, pose = entry["name"], entry["timestamp"], entry["pose"]
+        if not isinstance(name, str) or not name:
+            raise CurbnetInputError(path, f"entry {k}: name must be a frame name (string), got {str(name)[:40]!r}")
+        if name in poses:
+            raise CurbnetInputError(path, f"entry {k}: frame {name} given twice")
+        ts = finite_number(ts, path, f"frame {name}: timestamp")
+        if not (isinstance(pose, list) and len(pose) == 4 and all(isinstance(r, list) and len(r) == 4 for r in pose)):
+            raise CurbnetInputError(path, f"frame {name}: pose must be a 4x4 list of numbers")
+        T = np.array([[finite_number(v, path, f"frame {name}: pose entry") for v in r] for r in pose], dtype=np.float64)
+        R = T[:3, :3]
+        if (np.abs(R.T @ R - np.eye(3)).max() > RIGID_TOL or abs(np.linalg.det(R) - 1) > RIGID_TOL
+                or np.abs(T[3] - (0, 0, 0, 1)).max() > RIGID_TOL):
+            raise CurbnetInputError(path, f"frame {name}: pose is not a rigid transform (rotation, translation, last row 0 0 0 1)")
+        poses[name] = (ts, T)
+    return poses
+
+
 class OrganizedSequence:
     """The frames of an organized folder, in file-name order; indexable and iterable."""
 
@@ -132,14 +283,16 @@ class OrganizedSequence:
         self.poses: dict[str, tuple[float, np.ndarray]] = {}
         pose_file = self.root / "poses.json"
         if pose_file.exists():
-            try:
-                for entry in json.loads(pose_file.read_text()):
-                    pose = np.asarray(entry["pose"], dtype=np.float64)
-                    if pose.shape != (4, 4):
-                        raise ValueError("pose is not 4x4")
-                    self.poses[str(entry["name"])] = (float(entry["timestamp"]), pose)
-            except Exception as exc:
-                raise CurbnetInputError(pose_file, f"corrupt poses file ({exc})") from None
+            self.poses = read_poses(pose_file)
+            missing = [n for n in self.names if n not in self.poses]
+            if missing:
+                raise CurbnetInputError(pose_file, f"no pose for frame {missing[0]} ({len(missing)} frames lack one)")
+            times = np.array([self.poses[n][0] for n in self.names])
+            bad = np.flatnonzero(np.diff(times) <= 0)
+            if bad.size:
+                a, b = self.names[bad[0]], self.names[bad[0] + 1]
+                raise CurbnetInputError(pose_file, f"timestamps must increase: frame {b} ({times[bad[0] + 1]:.6f} s) "
+                                                   f"is not after frame {a} ({times[bad[0]]:.6f} s)")
 
     @property
     def names(self) -> list[str]:

@@ -75,7 +75,7 @@ def test_truncated_pickle(pandaset_root, tmp_path):
     root = _copy_frame(pandaset_root, tmp_path)
     p = root / "lidar" / "00.pkl.gz"
     p.write_bytes(p.read_bytes()[:5000])
-    with pytest.raises(CurbnetInputError, match=r"00\.pkl\.gz: corrupt or truncated pickle"):
+    with pytest.raises(CurbnetInputError, match=r"00\.pkl\.gz: corrupt or truncated gzip"):
         PandasetSequence(root)[0]
 
 
