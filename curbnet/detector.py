@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import require
+from .config import require, require_non_negative
 from .errors import CurbnetInputError
 from .stages.features import FeatureConfig, curb_features
 from .stages.fitting import FitConfig, innermost, left_of, ransac_quadratic
@@ -44,6 +44,7 @@ class DetectorConfig:
 
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
+        require_non_negative(self, "detector", "fit_band_m", "support_m", "support_points")
 
 
 @dataclass

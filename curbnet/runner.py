@@ -15,12 +15,13 @@ from tqdm import tqdm
 from . import config as config_mod
 from .detector import CurbDetector, DetectorConfig
 from .errors import CurbnetInputError
-from .io.atomic import atomic_path
+from .io.atomic import run_folder
 from .truth import curb_truth
 from .viz.sequence_map import SequenceMap
 
 log = logging.getLogger(__name__)
 GEOMETRIC_EXCLUDES = ("registration", "cnn")   # reported apart from the geometric stages
+RUN_MARKER = "summary.json"   # every detect output holds it: an existing OUT without it is not replaced
 
 
 def make_detector(kind: str, cfg: DetectorConfig, checkpoint: Path | None, threads: int):
@@ -42,32 +43,37 @@ def median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
     return med
 
 
-def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True) -> dict:
+def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True,
+                    *, inputs=None) -> dict:
     """Run `det` over every frame of `seq`: OUT/<frame>.npz, OUT/summary.json and OUT/map.png.
 
+    OUT is written as a whole (`io.atomic.run_folder`): a temp folder beside it replaces it at the
+    end, so a failed or killed run leaves OUT as it was. `inputs` (default: the sequence's root
+    folder) are folders OUT may not equal, contain or lie inside.
     Returns the summary (frames, names, median ms per stage, map counts, the resolved config).
     """
-    timings: list[dict[str, float]] = []
-    names: list[str] = []
-    seq_map = SequenceMap() if with_map else None
-    for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=len(seq) < 5):
-        if labels == "gt" and scan.labels is None:
-            raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
-        r = det.process(scan)
-        if seq_map is not None:  # truth drawn where the data has labels (the hybrid does not use them)
-            seq_map.add(scan, r, curb_truth(scan) if scan.labels is not None else None)
-        with atomic_path(out / f"{scan.name}.npz") as tmp:
-            with open(tmp, "wb") as fh:
+    if inputs is None:
+        inputs = [seq.root] if getattr(seq, "root", None) is not None else []
+    with run_folder(out, inputs, marker=RUN_MARKER) as tmp:
+        timings: list[dict[str, float]] = []
+        names: list[str] = []
+        seq_map = SequenceMap() if with_map else None
+        for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=True if len(seq) < 5 else None):
+            if labels == "gt" and scan.labels is None:
+                raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
+            r = det.process(scan)
+            if seq_map is not None:  # truth drawn where the data has labels (the hybrid does not use them)
+                seq_map.add(scan, r, curb_truth(scan) if scan.labels is not None else None)
+            with open(tmp / f"{scan.name}.npz", "wb") as fh:
                 np.savez_compressed(fh, curb=r.curb_points.astype(bool), left=r.left, right=r.right,
                                     left_tracked=r.left_tracked, right_tracked=r.right_tracked)
-        timings.append(r.timings)
-        names.append(scan.name)
-    summary = {"data": data_name, "labels": labels, "frames": len(names), "names": names,
-               "median_ms": median_ms(timings), "config": config_mod.to_dict(config)}
-    if seq_map is not None:
-        summary["map"] = seq_map.counts()   # frames with a fit / track per side, points drawn
-        seq_map.save(out / "map.png", f"curbnet detect --labels {labels}: {Path(data_name).name}, "
-                     f"{len(names)} frames (world frame)")
-    with atomic_path(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps(summary, indent=1))
+            timings.append(r.timings)
+            names.append(scan.name)
+        summary = {"data": data_name, "labels": labels, "frames": len(names), "names": names,
+                   "median_ms": median_ms(timings), "config": config_mod.to_dict(config)}
+        if seq_map is not None:
+            summary["map"] = seq_map.counts()   # frames with a fit / track per side, points drawn
+            seq_map.save(tmp / "map.png", f"curbnet detect --labels {labels}: {Path(data_name).name}, "
+                         f"{len(names)} frames (world frame)")
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary

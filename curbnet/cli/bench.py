@@ -15,6 +15,7 @@ from ..detector import DetectorConfig
 from ..errors import CurbnetInputError
 from ..io import load_sequence
 from ..runner import GEOMETRIC_EXCLUDES, make_detector, median_ms
+from .args import non_negative_int, positive_int
 from .detect import THREADS_HELP
 
 
@@ -22,12 +23,12 @@ def add_parser(sub) -> None:
     b = sub.add_parser("bench", help="median ms per frame for each detector stage, and frames/s")
     b.add_argument("data", type=Path, help="PandaSet sequence folder or organized folder")
     b.add_argument("--config", type=Path, default=None, help="detector config YAML")
-    b.add_argument("--frames", type=int, default=0, help="frames to run, cycling the sequence (0: each once)")
-    b.add_argument("--warmup", type=int, default=3, help="frames run before timing starts")
+    b.add_argument("--frames", type=non_negative_int, default=0, help="frames to run, cycling the sequence (0: each once)")
+    b.add_argument("--warmup", type=non_negative_int, default=3, help="frames run before timing starts")
     b.add_argument("--labels", choices=("gt", "model"), default="gt",
                    help="gt: the geometric stages alone; model: the whole hybrid (CNN + geometric)")
     b.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model")
-    b.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    b.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     b.set_defaults(func=run)
 
 

@@ -8,12 +8,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..io import data_root, load_sequence
+from .args import positive_int
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="the main job on the embedded default data (synthetic; real PandaSet if present)")
     p.add_argument("--out", type=Path, default=Path("runs/demo"))
-    p.add_argument("--frames", type=int, default=20, help="synthetic frames to generate")
+    p.add_argument("--frames", type=positive_int, default=20, help="synthetic frames to generate")
     p.set_defaults(func=run)
 
 

@@ -7,7 +7,9 @@ from pathlib import Path
 from .. import config as config_mod
 from ..detector import DetectorConfig
 from ..io import load_sequence
-from ..runner import detect_sequence, make_detector
+from ..io.atomic import check_output_folder
+from ..runner import RUN_MARKER, detect_sequence, make_detector
+from .args import positive_int
 
 THREADS_HELP = ("torch threads for the CNN (1: as fast on an idle 2-core machine, and 2 threads stall when "
                 "another process shares the cores)")
@@ -22,13 +24,14 @@ def add_parser(sub) -> None:
                         "gt: the paper's mode, ground-truth labels")
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
-    p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    p.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_folder(args.out, [args.data], RUN_MARKER)  # before the model loads
     cfg = config_mod.load(DetectorConfig, args.config)
     seq = load_sequence(args.data)
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)

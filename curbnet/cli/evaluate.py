@@ -5,6 +5,7 @@ import argparse
 from pathlib import Path
 
 from .. import config as config_mod
+from .args import positive_int
 
 
 def add_parser(sub) -> None:
@@ -18,7 +19,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", choices=("test", "all"), default=None, help="PandaSet frames: test (50-79, default) or all")
     p.add_argument("--config", type=Path, default=None, help="evaluate config YAML (configs/evaluate.yaml)")
     p.add_argument("--out", type=Path, default=None, help="run folder (default runs/evaluate)")
-    p.add_argument("--sim-frames", type=int, default=None, help="frames per synthetic sequence")
+    p.add_argument("--sim-frames", type=positive_int, default=None, help="frames per synthetic sequence")
     p.add_argument("--no-report", action="store_true", help="table only, no report/")
 
 

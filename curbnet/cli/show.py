@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..io import load_scan
+from ..io.atomic import check_writable_folder
 
 
 def add_parser(sub) -> None:
@@ -16,6 +17,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from ..viz import render_scan   # matplotlib loads only for this command
+    check_writable_folder(args.out)
     scan = load_scan(args.scan, args.frame)
     for p in render_scan(scan, args.out):
         print(p)

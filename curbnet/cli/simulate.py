@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import CurbnetInputError
 from ..sim.generate import render, write_sequence, _frame_rng
 from ..sim.scenarios import SCENARIOS, build_scene
+from .args import non_negative_int, positive_int
 
 
 def bench(scenario: str, frames: int, seed: int) -> float:
@@ -42,7 +43,7 @@ def add_parser(sub) -> None:
                                    f"Scenarios: {scen}")
     p.add_argument("out", help="output folder (replaced as a whole)")
     p.add_argument("--scenario", default="straight", choices=list(SCENARIOS), help="street scenario")
-    p.add_argument("--frames", type=int, default=20, help="number of scans (10 Hz)")
-    p.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same scans")
+    p.add_argument("--frames", type=positive_int, default=20, help="number of scans (10 Hz)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="random seed; the same seed gives the same scans")
     p.add_argument("--bench", action="store_true", help="only time rendering; print median seconds per scan")
     p.set_defaults(func=run)

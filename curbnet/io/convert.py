@@ -8,24 +8,29 @@ import numpy as np
 from tqdm import tqdm
 
 from ..errors import CurbnetInputError
-from .atomic import atomic_dir
+from .atomic import check_output_folder, run_folder
 from .organized import read_organized_frame, write_organized_frame, write_poses
+
+
+MARKER = "convert.json"   # every conversion holds it: an existing OUT without it is not replaced
 
 
 def convert_sequence(src: Path, out: Path, verify: bool = False) -> dict:
     """Convert a PandaSet sequence to the organized layout; returns per-frame stats.
 
-    OUT is replaced as a whole when every frame is written (and, with `verify`, read back equal).
+    OUT is replaced as a whole when every frame is written (and, with `verify`, read back equal);
+    it may not equal, contain or lie inside SRC, and an existing OUT must be a conversion (convert.json).
     """
     from . import load_sequence
     from .pandaset import PandasetSequence
+    check_output_folder(out, [src], MARKER)  # before reading anything: SRC SRC must not get far
     seq = load_sequence(src)
     if not isinstance(seq, PandasetSequence):
         raise CurbnetInputError(src, "not a PandaSet sequence (lidar/*.pkl.gz)")
     stats = {"frames": [], "unique_share": []}
-    with atomic_dir(out) as tmp:
+    with run_folder(out, [src], MARKER) as tmp:
         meta = []
-        for i in tqdm(range(len(seq)), desc="convert", unit="frame"):
+        for i in tqdm(range(len(seq)), desc="convert", unit="frame", disable=None):  # no bar off a terminal
             scan = seq[i]
             write_organized_frame(tmp, scan)
             meta.append((scan.name, scan.timestamp, scan.pose))
@@ -38,5 +43,5 @@ def convert_sequence(src: Path, out: Path, verify: bool = False) -> dict:
                 if not same:
                     raise CurbnetInputError(tmp / "lidar" / f"{scan.name}.pcd", "round trip differs")
         write_poses(tmp, meta)
-        (tmp / "convert.json").write_text(json.dumps({"source": str(src), **stats}, indent=1))
+        (tmp / MARKER).write_text(json.dumps({"source": str(src), **stats}, indent=1))
     return stats

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import require
+from ..config import require, require_non_negative, require_positive
 
 NO_FIT = np.full(3, np.nan)
 
@@ -37,6 +37,9 @@ class FitConfig:
     inner_keep: float = 1.0       # m, ...those within this of the bin's smallest |y| (0: off)
 
     def check(self) -> None:
+        require_positive(self, "fitting", "max_lateral", "max_curvature", "max_slope", "max_points", "inner_bin")
+        require_non_negative(self, "fitting", "min_extent", "max_reach_gap", "curvature_std", "seed",
+                             "track_window", "inner_keep")
         require(self.iterations > 0 and self.max_distance > 0 and self.min_inliers >= 3, "fitting",
                 "iterations > 0, max_distance > 0 m, min_inliers >= 3")
 

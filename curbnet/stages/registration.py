@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import require
+from ..config import require, require_positive
 
 
 @dataclass
@@ -41,6 +41,8 @@ class RegistrationConfig:
         require(self.voxel > 0 and self.source_voxel > 0 and self.max_correspondence > 0 and self.max_rmse > 0,
                 "registration", "voxel, source_voxel, max_correspondence, max_rmse must be > 0 m")
         require(self.thin >= 1 and self.tolerance >= 0, "registration", "thin >= 1, tolerance >= 0")
+        require_positive(self, "registration", "max_iterations", "min_points")
+        require(0 <= self.min_fitness <= 1, "registration", f"min_fitness must lie in 0..1, got {self.min_fitness}")
 
 
 @dataclass

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.ndimage import median_filter
 from scipy.signal import find_peaks
 
-from ..config import require
+from ..config import require, require_non_negative, require_positive
 
 
 @dataclass
@@ -35,6 +35,8 @@ class RoadAnglesConfig:
     def check(self) -> None:
         require(0 < self.sector_deg <= 30 and 360 % self.sector_deg == 0, "road_angles",
                 "sector_deg must divide 360")
+        require_positive(self, "road_angles", "median_size")
+        require_non_negative(self, "road_angles", "min_sector_deg", "min_prominence", "road_slack", "merge_deg")
         require(self.beam_range > 0 and 0 < self.open_fraction <= 1, "road_angles",
                 "beam_range > 0 m and 0 < open_fraction <= 1")
 

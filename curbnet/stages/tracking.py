@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from ..config import require
+from ..config import require, require_non_negative, require_positive
 
 log = logging.getLogger(__name__)
 NOT_TRACKING = np.full(3, np.nan)
@@ -39,7 +39,9 @@ class TrackConfig:
     resume_after: int = 2                        # frames in a row without: resume
 
     def check(self) -> None:
-        require(self.dt > 0 and len(self.meas_std) == 3 and len(self.accel_std) == 3, "tracking",
+        require_positive(self, "tracking", "meas_std", "init_std", "gate_m", "gate_x", "pause_after", "resume_after")
+        require_non_negative(self, "tracking", "accel_std", "max_misses", "max_coast")
+        require(self.dt > 0 and len(self.meas_std) == 3 and len(self.accel_std) == 3 and len(self.init_std) == 3, "tracking",
                 "dt > 0 s; meas_std, accel_std, init_std have 3 entries (a, b, c)")
 
 

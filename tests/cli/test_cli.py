@@ -33,7 +33,7 @@ def test_convert_leaves_no_partial_output_on_bad_frame(pandaset_root, tmp_path):
     bad.write_bytes(bad.read_bytes()[:3000])
     out = tmp_path / "out"
     r = run_cli("convert", src, out)
-    assert r.returncode == 2 and "01.pkl.gz: corrupt or truncated pickle" in r.stderr
+    assert r.returncode == 2 and "01.pkl.gz: corrupt or truncated gzip" in r.stderr
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ...config import require
+from ...config import require, require_non_negative, require_positive
 
 
 @dataclass
@@ -50,5 +50,12 @@ class FeatureConfig:
                 "0 <= side_near < side_far (m) and height_min < height_max (m)")
         require(self.window_m > 0 and self.step_min < self.step_max and self.vertical_cols >= 0, "features",
                 "window_m > 0 m, step_min < step_max, vertical_cols >= 0")
+        require_positive(self, "features", "min_side_points", "continuity_k", "column_gap_max", "jump_max",
+                         "max_window_points", "limit_at_min", "limit_at_confident")
+        require_non_negative(self, "features", "height_min", "height_min_per_m", "height_min_from", "band_m",
+                             "smoothness_min", "height_std_min", "continuity_slack", "step_min", "vertical_m",
+                             "ramp_flat_ratio", "foot_band_m")
+        require(0 <= self.score_min <= self.score_confident <= 1, "features",
+                f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
         require(len(self.ramp_scales) > 0 and min(self.ramp_scales) >= 1 and 0 <= self.face_fraction < 1
                 and self.foot_tol > 0, "features", "ramp_scales >= 1, 0 <= face_fraction < 1, foot_tol > 0 m")
