@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import re
 import shutil
 from pathlib import Path
 
@@ -222,9 +223,20 @@ def fit(cfg, samples=None) -> Path:
         resume = str(run / "checkpoints" / "last.ckpt") if cfg.resume == "last" else cfg.resume
         if not Path(resume).is_file():
             raise CurbnetInputError(resume, "resume checkpoint not found")
-    # a resume checkpoint is a run's own Lightning .ckpt (callback state needs pickle): trusted input;
-    # the shipped curbnet checkpoints, by contrast, load with weights_only=True
-    trainer.fit(module, datamodule=dm, ckpt_path=resume, weights_only=False if resume else None)
+    # A resume .ckpt loads with weights_only=True like every checkpoint: tensors and plain containers,
+    # plus the numpy scalars and dtypes Lightning's callbacks store (ModelCheckpoint's best score); a
+    # file naming any other global is refused before Lightning opens it.
+    resume_globals = [np._core.multiarray.scalar, np.dtype, *(getattr(np.dtypes, n) for n in np.dtypes.__all__)]
+    with torch.serialization.safe_globals(resume_globals):
+        if resume:
+            try:
+                torch.load(resume, map_location="cpu", weights_only=True)
+            except Exception as exc:  # UnpicklingError for a refused global, others for a corrupt file
+                refused = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(exc))
+                raise CurbnetInputError(resume, f"cannot resume: the checkpoint wants {refused.group(1)}, which "
+                                        "a Lightning checkpoint does not need (refused)" if refused else
+                                        f"cannot resume: corrupt checkpoint ({type(exc).__name__})") from None
+        trainer.fit(module, datamodule=dm, ckpt_path=resume, weights_only=True if resume else None)
     if t.fast_dev_run:  # no checkpoints are written: export the weights in memory
         dest = run / "best.pt"
         return save_checkpoint(dest, module.net, cfg.model, dm.stats, cfgmod.to_dict(cfg), {"fast_dev_run": True})
