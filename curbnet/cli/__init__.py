@@ -25,11 +25,17 @@ class OneLineParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="curbnet", description="Road-curb detection and tracking in lidar scans.")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log debug lines")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="log what the stages decide per frame (-vv: debug lines too); by default only "
+                             "warnings, so a failed run's stderr is its one error line")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name}").add_parser(sub)
     return parser
+
+
+def _one_line(text: str) -> str:
+    return text.replace("\r", " ").replace("\n", " ")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,16 +43,16 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a bad argument (2, its line already printed)
         return exc.code if isinstance(exc.code, int) else 2
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+    logging.basicConfig(level=(logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)],
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args) or 0)
-    except CurbnetInputError as exc:
-        print(f"curbnet {args.command}: error: {exc}", file=sys.stderr)
+    except CurbnetInputError as exc:  # one line, whatever a file name or a corrupt value holds
+        print(f"curbnet {args.command}: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:  # the file system said no (disk full, permissions): one line, not a traceback
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"curbnet {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"curbnet {args.command}: error: {_one_line(f'{where}{exc.strerror or exc}')}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

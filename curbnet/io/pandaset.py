@@ -128,6 +128,9 @@ def check_lidar_frame(path: Path, df, track: PoseTrack, frame_time: float) -> np
         raise CurbnetInputError(path, "empty scan: no Pandar64 (d == 0) rows")
     xyz = np.stack([cols[c][rows] for c in "xyz"], axis=1).astype(np.float64)  # (N, 3) m, world
     finite = np.isfinite(xyz).all(1)                                            # (N,) bool
+    broken = ~finite & ~np.isnan(xyz).all(1)  # a point without a return is x y z all NaN, nothing else
+    if broken.any():
+        raise CurbnetInputError(path, f"{int(broken.sum())} points have infinite or partly-NaN x y z")
     if not finite.any():
         raise CurbnetInputError(path, "empty scan: no finite point")
     if finite.sum() < MIN_POINTS:

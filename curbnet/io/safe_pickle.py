@@ -75,8 +75,8 @@ class RefusedGlobal(pickle.UnpicklingError):
 class _Restricted(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> Any:
         target = ALLOWED_GLOBALS.get((module, name))
-        if target is None:
-            raise RefusedGlobal(f"{module}.{name}")
+        if target is None:  # named as written, control characters escaped (the message is one line)
+            raise RefusedGlobal(f"{module}.{name}".encode("unicode_escape").decode("ascii")[:120])
         return getattr(importlib.import_module(target[0]), target[1])
 
 

@@ -232,7 +232,7 @@ def fit(cfg, samples=None) -> Path:
             try:
                 torch.load(resume, map_location="cpu", weights_only=True)
             except Exception as exc:  # UnpicklingError for a refused global, others for a corrupt file
-                refused = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(exc))
+                refused = re.search(r"(?:Unsupported global: GLOBAL|unsupported GLOBAL) ([\w.]+)", str(exc))
                 raise CurbnetInputError(resume, f"cannot resume: the checkpoint wants {refused.group(1)}, which "
                                         "a Lightning checkpoint does not need (refused)" if refused else
                                         f"cannot resume: corrupt checkpoint ({type(exc).__name__})") from None
