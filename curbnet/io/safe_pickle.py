@@ -16,6 +16,7 @@ unpickler would try to allocate it.
 """
 from __future__ import annotations
 
+import _compat_pickle
 import gzip
 import importlib
 import io
@@ -74,6 +75,9 @@ class RefusedGlobal(pickle.UnpicklingError):
 
 class _Restricted(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> Any:
+        # Python 2 spellings a protocol-0..2 pickle may use (__builtin__.slice), as pickle maps them
+        module, name = _compat_pickle.NAME_MAPPING.get((module, name), (module, name))
+        module = _compat_pickle.IMPORT_MAPPING.get(module, module)
         target = ALLOWED_GLOBALS.get((module, name))
         if target is None:  # named as written, control characters escaped (the message is one line)
             raise RefusedGlobal(f"{module}.{name}".encode("unicode_escape").decode("ascii")[:120])

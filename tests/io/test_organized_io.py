@@ -92,3 +92,48 @@ def test_scan_rejects_bad_dtype():
     bad[s.valid] = np.nan
     with pytest.raises(CurbnetInputError, match="non-finite"):
         type(s)(bad, s.intensity, s.valid)
+
+
+def _edit_header(p, old, new):
+    raw = p.read_bytes()
+    end = raw.index(b"\nDATA ") + 1
+    p.write_bytes(raw[:end].replace(old.encode(), new.encode()) + raw[end:])
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ("TYPE F F F F", "TYPE U U U U", "field x is TYPE U SIZE 4 COUNT 1"),
+    ("SIZE 4 4 4 4", "SIZE 8 8 8 8", "118784 points of 32 bytes need 3801088"),
+    ("COUNT 1 1 1 1", "COUNT 2 1 1 1", "field x is TYPE F SIZE 4 COUNT 2"),
+    ("POINTS 118784", "POINTS 118785", "POINTS 118785 is not WIDTH x HEIGHT"),
+])
+def test_pcd_header_is_checked_against_the_data(tmp_path, old, new, message):
+    write_seq(tmp_path, 1)
+    p = tmp_path / "lidar" / "000.pcd"
+    _edit_header(p, old, new)
+    with pytest.raises(CurbnetInputError, match=message):
+        read_pcd(p)
+
+
+def test_all_zero_pcd_is_not_returns_at_the_origin(tmp_path):
+    write_seq(tmp_path, 1)
+    p = tmp_path / "lidar" / "000.pcd"
+    raw = p.read_bytes()
+    end = raw.index(b"\nDATA ") + raw[raw.index(b"\nDATA ") + 1:].index(b"\n") + 2
+    p.write_bytes(raw[:end] + bytes(len(raw) - end))
+    with pytest.raises(CurbnetInputError, match="returns lie exactly at the origin"):
+        read_pcd(p)
+
+
+def test_poses_file_is_checked(tmp_path):
+    import json
+    write_seq(tmp_path, 2)
+    p = tmp_path / "poses.json"
+    body = json.loads(p.read_text())
+    body[1]["timestamp"] = body[0]["timestamp"]
+    p.write_text(json.dumps(body))
+    with pytest.raises(CurbnetInputError, match="timestamps must increase: frame 001"):
+        OrganizedSequence(tmp_path)
+    body[1]["timestamp"], body[1]["pose"][0][0] = 1.0, 2.0
+    p.write_text(json.dumps(body))
+    with pytest.raises(CurbnetInputError, match="frame 001: pose is not a rigid transform"):
+        OrganizedSequence(tmp_path)

@@ -138,3 +138,62 @@ def test_firing_time_beats_own_azimuth_binning(pandaset_seq):
     _, counts = np.unique(row * pandar64.W + pandar64.azimuth_to_column(az), return_counts=True)
     naive = (counts == 1).sum() / len(df)
     assert org.unique_share > 0.99 and org.unique_share > naive + 0.02
+
+
+def test_one_frame_sequence_with_one_pose(pandaset_root, tmp_path):
+    """One frame, one pose, one timestamp: the pose holds for the whole sweep (no interpolation)."""
+    from curbnet.cli import main
+    (tmp_path / "seq" / "lidar").mkdir(parents=True)
+    (tmp_path / "seq" / "annotations" / "semseg").mkdir(parents=True)
+    root = tmp_path / "seq"
+    for name in ("poses.json", "timestamps.json"):
+        data = json.loads((pandaset_root / "lidar" / name).read_text())
+        (root / "lidar" / name).write_text(json.dumps(data[:1]))
+    shutil.copy(pandaset_root / "lidar" / "00.pkl.gz", root / "lidar" / "00.pkl.gz")
+    shutil.copy(pandaset_root / "annotations" / "semseg" / "00.pkl.gz", root / "annotations" / "semseg" / "00.pkl.gz")
+    scan = PandasetSequence(root)[0]
+    assert scan.valid.sum() > 90_000 and scan.labels is not None
+    assert main(["detect", str(root), "--out", str(tmp_path / "out"), "--labels", "gt", "--no-map"]) == 0
+
+
+def _rewrite(root, frame, kind, fn):
+    p = root / ("lidar" if kind == "lidar" else "annotations/semseg") / f"{frame}.pkl.gz"
+    df = pd.read_pickle(p)
+    with gzip.open(p, "wb") as f:
+        pickle.dump(fn(df), f)
+
+
+@pytest.mark.parametrize("kind,fn,message", [
+    ("lidar", lambda df: df.assign(t=np.nan), "firing times t are NaN or infinite"),
+    ("lidar", lambda df: df.assign(t=df["t"].iloc[0]), "firing times t span 0 s"),
+    ("lidar", lambda df: df.assign(t=0.0), "from the frame's timestamp"),
+    ("lidar", lambda df: df.iloc[:1], "1 finite Pandar64 points; a sweep needs at least 100"),
+    ("lidar", lambda df: df.assign(x=df["x"].astype(str)), "column 'x' has dtype object, expected float"),
+    ("lidar", lambda df: pd.concat([df, df[["z"]]], axis=1), r"duplicated columns \['z'\]"),
+    ("semseg", lambda df: df.assign(**{"class": df["class"].astype(float)}), "column 'class' has dtype float64"),
+    ("semseg", lambda df: df.assign(**{"class": 43}), "class id 43 outside PandaSet's 1..42"),
+])
+def test_frame_contents_are_checked(pandaset_root, tmp_path, kind, fn, message):
+    root = _copy_frame(pandaset_root, tmp_path)
+    (root / "annotations" / "semseg").mkdir(parents=True)
+    shutil.copy(pandaset_root / "annotations" / "semseg" / "00.pkl.gz", root / "annotations" / "semseg" / "00.pkl.gz")
+    _rewrite(root, "00", kind, fn)
+    with pytest.raises(CurbnetInputError, match=message):
+        PandasetSequence(root)[0]
+
+
+@pytest.mark.parametrize("name,edit,message", [
+    ("timestamps.json", lambda t: [t[1], t[0]] + t[2:], "timestamps must increase: frame 1"),
+    ("timestamps.json", lambda t: [t[0], t[0]] + t[2:], "timestamps must increase"),
+    ("timestamps.json", lambda t: ["1.5"] + t[1:], "timestamp 0 must be a number, got str"),
+    ("timestamps.json", lambda t: [], "non-empty list"),
+    ("poses.json", lambda p: [{**p[0], "heading": {"w": 0, "x": 0, "y": 0, "z": 0}}] + p[1:], "quaternion has norm 0"),
+    ("poses.json", lambda p: [{**p[0], "position": {"x": None, "y": 0, "z": 0}}] + p[1:], "position.x must be a number"),
+    ("poses.json", lambda p: p[:3], "3 poses for 80 timestamps"),
+])
+def test_poses_and_timestamps_are_checked(pandaset_root, tmp_path, name, edit, message):
+    root = _copy_frame(pandaset_root, tmp_path)
+    p = root / "lidar" / name
+    p.write_text(json.dumps(edit(json.loads(p.read_text()))))
+    with pytest.raises(CurbnetInputError, match=message):
+        PandasetSequence(root)
