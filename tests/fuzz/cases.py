@@ -95,24 +95,22 @@ def gz_flip(kind: str) -> Mutate:
     return mutate
 
 
-def gz_truncate(kind: str) -> Mutate:
+def raw_edit(kind: str, fn: Callable[[bytes, np.random.Generator], bytes]) -> Mutate:
+    """The frame file's bytes replaced by fn(bytes, rng)."""
     def mutate(src, rng):
         frame = _frame(rng)
         p = pkl_path(src, kind, frame)
-        raw = p.read_bytes()
-        p.write_bytes(raw[:int(rng.integers(0, len(raw) - 1))])
+        p.write_bytes(fn(p.read_bytes(), rng))
         return frame
     return mutate
+
+
+def gz_truncate(kind: str) -> Mutate:
+    return raw_edit(kind, lambda raw, rng: raw[:int(rng.integers(0, len(raw) - 1))])
 
 
 def gz_append(kind: str) -> Mutate:
-    def mutate(src, rng):
-        frame = _frame(rng)
-        p = pkl_path(src, kind, frame)
-        junk = rng.integers(1, 256, int(rng.integers(1, 64))).astype(np.uint8).tobytes()
-        p.write_bytes(p.read_bytes() + junk)
-        return frame
-    return mutate
+    return raw_edit(kind, lambda raw, rng: raw + rng.integers(1, 256, int(rng.integers(1, 64))).astype(np.uint8).tobytes())
 
 
 def gz_replace(kind: str, what: str) -> Mutate:

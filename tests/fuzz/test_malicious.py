@@ -57,6 +57,20 @@ def test_payloads_are_live(bases, tmp_path):
     assert marker.exists()
 
 
+def poisoned_copy(bases, tmp_path, kind: str, stealthy: bool):
+    """A copy of the PandaSet base whose frame 00 (lidar or semseg) is a payload; (src, file, marker)."""
+    import pandas as pd
+    if bases.pandaset is None:
+        pytest.skip("real PandaSet 002 not found (CURBNET_DATA)")
+    src = tmp_path / "src"
+    shutil.copytree(bases.pandaset, src)
+    marker = tmp_path / "payload-ran"
+    p = _frame_path(src, kind)
+    body = stealthy_payload(marker, pd.read_pickle(p)) if stealthy else plain_payload(marker)
+    p.write_bytes(gzip.compress(body, mtime=0))
+    return src, p, marker
+
+
 def _argv(command, src, out):
     return {"detect": ["detect", src, "--out", out, "--labels", "gt", "--no-map"],
             "convert": ["convert", src, out],
@@ -68,15 +82,7 @@ def _argv(command, src, out):
 @pytest.mark.parametrize("kind", ["lidar", "semseg"])
 @pytest.mark.parametrize("command", COMMANDS)
 def test_malicious_pickle_does_not_run(command, kind, stealthy, bases, tmp_path):
-    import pandas as pd
-    if bases.pandaset is None:
-        pytest.skip("real PandaSet 002 not found (CURBNET_DATA)")
-    src = tmp_path / "src"
-    shutil.copytree(bases.pandaset, src)
-    marker = tmp_path / "payload-ran"
-    p = _frame_path(src, kind)
-    body = stealthy_payload(marker, pd.read_pickle(p)) if stealthy else plain_payload(marker)
-    p.write_bytes(gzip.compress(body, mtime=0))
+    src, p, marker = poisoned_copy(bases, tmp_path, kind, stealthy)
     outs = tmp_path / "outs"
     outs.mkdir()
     if command in ("detect", "convert"):
@@ -91,14 +97,7 @@ def test_malicious_pickle_does_not_run(command, kind, stealthy, bases, tmp_path)
 @pytest.mark.parametrize("kind", ["lidar", "semseg"])
 def test_malicious_pickle_in_a_real_process(kind, bases, tmp_path):
     """The same through `python -m curbnet.cli detect` (what a user runs): no payload, one line."""
-    import pandas as pd
-    if bases.pandaset is None:
-        pytest.skip("real PandaSet 002 not found (CURBNET_DATA)")
-    src = tmp_path / "src"
-    shutil.copytree(bases.pandaset, src)
-    marker = tmp_path / "payload-ran"
-    p = _frame_path(src, kind)
-    p.write_bytes(gzip.compress(stealthy_payload(marker, pd.read_pickle(p)), mtime=0))
+    src, _, marker = poisoned_copy(bases, tmp_path, kind, stealthy=True)
     o = run_subprocess(_argv("detect", src, tmp_path / "OUT"))
     assert not marker.exists(), "the payload ran"
     assert refusal_problems(o, "detect") == [] and not (tmp_path / "OUT").exists()
