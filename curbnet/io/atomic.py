@@ -198,6 +198,6 @@ def run_folder(target: str | Path, inputs: Iterable[str | Path] = (), marker: st
         os.close(fd)
 
 
-def atomic_dir(target: str | Path) -> Iterator[Path]:
-    """`run_folder` without inputs or marker: a folder replaced whole, atomically."""
-    return run_folder(target)
+def atomic_dir(target: str | Path, marker: str | None = None) -> Iterator[Path]:
+    """`run_folder` without inputs: a folder replaced whole, atomically."""
+    return run_folder(target, marker=marker)

@@ -112,7 +112,7 @@ def simulate(scenario: str, frames: int, seed: int, progress: bool = False) -> I
 def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, progress: bool = False) -> Path:
     """Write OUT/lidar/*.pcd, OUT/labels/*.png, OUT/poses.json and OUT/truth/*.npz, atomically as a whole."""
     out_dir = Path(out_dir)
-    with atomic_dir(out_dir) as tmp:
+    with atomic_dir(out_dir, marker="poses.json") as tmp:  # an existing OUT must be a sequence
         meta = []
         for scan, truth in simulate(scenario, frames, seed, progress):
             write_organized_frame(tmp, scan)

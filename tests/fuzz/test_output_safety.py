@@ -60,3 +60,13 @@ def test_unwritable_out_is_one_line(command, kind, bases, tmp_path):
         undo()
     assert refusal_problems(o, command, before, snapshot(outs)) == []
     assert ("not a folder" if kind == "regular file" else "read-only") in o.stderr
+
+
+def test_simulate_does_not_replace_a_folder_that_is_no_sequence(tmp_path):
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "notes.txt").write_text("keep me")
+    before = snapshot(tmp_path)
+    o = run_inprocess(["simulate", home, "--frames", "1"])
+    assert refusal_problems(o, "simulate", before, snapshot(tmp_path)) == []
+    assert "no poses.json inside" in o.stderr
