@@ -4,7 +4,9 @@
   every 20th row of lidar and semseg alike, ~5k points a frame, so a case runs in a fraction of a
   second), with 002's own poses.json and timestamps.json.
 - `organized`: a two-frame simulated organized folder (PCD + PNG + poses.json).
-- `outputs`: a good `detect` run on each base and a good `convert` of the PandaSet one; every
+- `kitti`: a two-frame simulated SemanticKITTI sequence (HDL-64E: velodyne/, labels/, times.txt,
+  calib.txt, poses.txt).
+- `outputs`: a good `detect` run on each base and a good `convert` of the PandaSet and KITTI ones; every
   case starts from a copy, so "OUT unchanged" is checked against a real earlier result.
 """
 from __future__ import annotations
@@ -26,6 +28,7 @@ class Bases:
     root: Path
     pandaset: Path | None      # None when the real data is absent
     organized: Path
+    kitti: Path
     outputs: dict[str, Path]   # "detect-pandaset", "detect-organized", "convert-pandaset"
 
 
@@ -48,6 +51,11 @@ def make_organized(dst: Path) -> Path:
     return sim.write_sequence(dst, "straight", 2, seed=3)
 
 
+def make_kitti(dst: Path) -> Path:
+    from curbnet.sim.generate import write_kitti_sequence
+    return write_kitti_sequence(dst, "straight", 2, seed=3)
+
+
 def good_run(argv: list[str]) -> None:
     o = run_inprocess(argv)
     if o.code != 0:
@@ -58,15 +66,17 @@ def build(root: Path, pandaset_002: Path | None) -> Bases:
     root.mkdir(parents=True, exist_ok=True)
     pandaset = make_pandaset(pandaset_002, root / "pandaset") if pandaset_002 is not None else None
     organized = make_organized(root / "organized")
+    kitti = make_kitti(root / "kitti")
     outputs = {}
-    bases = {"organized": organized, **({"pandaset": pandaset} if pandaset else {})}
+    bases = {"organized": organized, "kitti": kitti, **({"pandaset": pandaset} if pandaset else {})}
     for name, src in bases.items():
         out = root / "outputs" / f"detect-{name}"
         good_run(["detect", src, "--out", out, "--labels", "gt", "--no-map"])
         outputs[f"detect-{name}"] = out
-    if pandaset:
-        out = root / "outputs" / "convert-pandaset"
-        good_run(["convert", pandaset, out])
-        outputs["convert-pandaset"] = out
+    for name, src in bases.items():
+        if name != "organized":
+            out = root / "outputs" / f"convert-{name}"
+            good_run(["convert", src, out])
+            outputs[f"convert-{name}"] = out
     (root / "bases.json").write_text(json.dumps({k: str(v) for k, v in outputs.items()}))
-    return Bases(root, pandaset, organized, outputs)
+    return Bases(root, pandaset, organized, kitti, outputs)

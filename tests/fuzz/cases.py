@@ -8,7 +8,8 @@ another plausible float, under a valid checksum, is just other data.
 
 Families (see FAMILIES): PandaSet lidar pkl bytes, pickle structure and DataFrame contents;
 semseg pkl; PandaSet poses.json / timestamps.json; organized PCD header and data; label PNG;
-organized poses.json; config YAML; CLI arguments. `python tests/fuzz/cases.py` prints the counts.
+organized poses.json; SemanticKITTI sequence (.bin, .label, times, poses, calib); config YAML;
+CLI arguments. `python tests/fuzz/cases.py` prints the counts.
 """
 from __future__ import annotations
 
@@ -663,6 +664,78 @@ def _org_pose_mutations() -> list[tuple[str, Callable, bool]]:
 
 
 # ---------------------------------------------------------------------------------------------
+# SemanticKITTI sequence folder: velodyne/*.bin, labels/*.label, times.txt, calib.txt, poses.txt
+
+def kitti_edit(kind: str, fn: Callable) -> Mutate:
+    """kind "bin" / "label": fn(array, rng) -> array or bytes for one frame; "times" / "poses" /
+    "calib": fn(list of lines, rng) -> list of lines (or bytes) of that text file."""
+    def mutate(src, rng):
+        if kind in ("bin", "label"):
+            frame = ("000000", "000001")[int(rng.integers(2))]
+            p = src / ("velodyne" if kind == "bin" else "labels") / f"{frame}.{kind}"
+            a = np.fromfile(p, np.float32).reshape(-1, 4) if kind == "bin" else np.fromfile(p, np.uint32)
+            out = fn(a.copy(), rng)
+            p.write_bytes(out if isinstance(out, bytes) else out.tobytes())
+            return frame
+        p = src / f"{kind}.txt"
+        out = fn(p.read_text().splitlines(), rng)
+        p.write_bytes(out if isinstance(out, bytes) else ("\n".join(out) + "\n").encode())
+        return None
+    return mutate
+
+
+def _kitti_mutations() -> list[tuple[str, str, Callable]]:
+    def pts(cols, value, k=1):
+        def fn(a, rng):
+            a[np.ix_(rng.choice(len(a), k, replace=False), cols)] = value
+            return a
+        return fn
+
+    def lab(value, k=1):
+        def fn(a, rng):
+            a[rng.choice(len(a), k, replace=False)] = value
+            return a
+        return fn
+
+    def line_put(text):
+        def fn(lines, rng):
+            lines[int(rng.integers(len(lines)))] = text
+            return lines
+        return fn
+
+    def scale_pose(lines, rng):
+        v = [float(x) for x in lines[1].split()]
+        lines[1] = " ".join(str(x * (1.5 if k % 4 != 3 else 1)) for k, x in enumerate(v))
+        return lines
+
+    return [
+        ("bin", "truncate-3", lambda a, rng: a.tobytes()[:-3]), ("bin", "empty", lambda a, rng: b""),
+        ("bin", "append-5", lambda a, rng: a.tobytes() + b"12345"), ("bin", "nan-x", pts([0], np.nan)),
+        ("bin", "nan-all", pts([0, 1, 2, 3], np.nan, 500)), ("bin", "inf-z", pts([2], np.inf)),
+        ("bin", "huge-y", pts([1], 1e30)), ("bin", "far-2km", pts([0], 2000.0)),
+        ("bin", "remission-negative", pts([3], -0.5, 10)), ("bin", "remission-nan", pts([3], np.nan)),
+        ("bin", "all-zero", lambda a, rng: np.zeros_like(a)), ("bin", "all-nan", lambda a, rng: np.full_like(a, np.nan)),
+        ("bin", "random-bits", lambda a, rng: rng.integers(0, 2**32, a.size, dtype=np.uint64).astype(np.uint32)),
+        ("label", "truncate-2", lambda a, rng: a.tobytes()[:-2]), ("label", "one-fewer", lambda a, rng: a[:-1]),
+        ("label", "one-more", lambda a, rng: np.append(a, a[:1])), ("label", "empty", lambda a, rng: b""),
+        ("label", "id-5000", lab(5000)), ("label", "id-300", lab(300)), ("label", "id-2", lab(2, 50)),
+        ("label", "random-bits", lambda a, rng: rng.integers(0, 2**32, a.size, dtype=np.uint64).astype(np.uint32)),
+        ("times", "swap", lambda ln, rng: ln[::-1]), ("times", "duplicate", lambda ln, rng: [ln[0]] * len(ln)),
+        ("times", "nan", line_put("nan")), ("times", "inf", line_put("inf")), ("times", "string", line_put("noon")),
+        ("times", "two-numbers", line_put("0.1 0.2")), ("times", "empty", lambda ln, rng: []),
+        ("times", "fewer", lambda ln, rng: ln[:1]), ("times", "binary", lambda ln, rng: b"\xff\xfe\x00"),
+        ("poses", "eleven-numbers", lambda ln, rng: [" ".join(ln[0].split()[:11])] + ln[1:]),
+        ("poses", "nan", lambda ln, rng: [ln[0].replace(ln[0].split()[3], "nan", 1)] + ln[1:]),
+        ("poses", "string", line_put("identity")), ("poses", "fewer", lambda ln, rng: ln[:1]),
+        ("poses", "scaled-rotation", scale_pose), ("poses", "empty", lambda ln, rng: []),
+        ("calib", "no-tr", lambda ln, rng: ["P0: " + " ".join(["0"] * 12)]),
+        ("calib", "tr-eleven", lambda ln, rng: [" ".join(ln[0].split()[:12])]),
+        ("calib", "tr-not-rotation", lambda ln, rng: ["Tr: " + " ".join(["1"] * 12)]),
+        ("calib", "garbage", lambda ln, rng: b"\x00\x01\x02"),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
 # Config YAML and CLI arguments
 
 # (yaml text, what it breaks); every one must be refused when detect loads it
@@ -742,7 +815,7 @@ def cli_cases() -> list[tuple[str, str, Callable[[Path, Path, Path], list]]]:
 
 # ---------------------------------------------------------------------------------------------
 
-PANDASET_COMMANDS = ("detect", "convert", "show", "bench")
+PANDASET_COMMANDS = ("detect", "convert", "show", "bench")   # also for KITTI (convert reads it too)
 ORGANIZED_COMMANDS = ("detect", "show", "bench")
 
 
@@ -750,7 +823,7 @@ def all_cases() -> list[Case]:
     cases: list[Case] = []
 
     def add(family, name, base, mutate=None, argv=None, command=None, **extra):
-        cmds = PANDASET_COMMANDS if base == "pandaset" else ORGANIZED_COMMANDS
+        cmds = ORGANIZED_COMMANDS if base == "organized" else PANDASET_COMMANDS
         n = sum(c.family == family for c in cases)
         cases.append(Case(family, name, base, cmds[n % len(cmds)] if command is None else command, mutate, argv, n,
                           extra=extra))
@@ -786,6 +859,8 @@ def all_cases() -> list[Case]:
         add("label-png", name, "organized", png_edit(fn))
     for name, fn, raw in _org_pose_mutations():
         add("organized-poses-json", name, "organized", org_poses_edit(fn, raw))
+    for kind, name, fn in _kitti_mutations():
+        add("kitti-sequence", f"{kind}-{name}", "kitti", kitti_edit(kind, fn))
     for text, name in CONFIG_TEXTS:
         add("config-yaml", name, "organized", None,
             lambda s, o, w, text=text: _config_argv(s, o, w, text), command="detect")

@@ -37,7 +37,7 @@ def prepare_output(case, bases, out) -> None:
     if case.command == "detect":
         shutil.copytree(bases.outputs[f"detect-{case.base}"], out)
     elif case.command == "convert":
-        shutil.copytree(bases.outputs["convert-pandaset"], out)
+        shutil.copytree(bases.outputs[f"convert-{case.base}"], out)
     elif case.command == "show":
         out.mkdir(parents=True)
         (out / "earlier_bev.png").write_bytes(b"an earlier render")
@@ -45,7 +45,7 @@ def prepare_output(case, bases, out) -> None:
 
 @pytest.mark.parametrize("case", _params())
 def test_corruption_is_refused(case, bases, tmp_path):
-    base = {"pandaset": bases.pandaset, "organized": bases.organized}.get(case.base)
+    base = {"pandaset": bases.pandaset, "organized": bases.organized, "kitti": bases.kitti}.get(case.base)
     if case.base == "pandaset" and base is None:
         pytest.skip("real PandaSet 002 not found (CURBNET_DATA): the PandaSet bases are cut from it")
     src, work, outs = tmp_path / "src", tmp_path / "work", tmp_path / "outs"
