@@ -29,7 +29,7 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from ..classes import NAMES, SEMANTICKITTI_LUT, UNLABELLED
+from ..classes import NAMES, SEMANTICKITTI_LUT, SEMANTICKITTI_TO_CURBNET, UNLABELLED
 from ..errors import CurbnetInputError
 from ..scan import Scan
 from ..sensors import SensorProfile, load_profile
@@ -40,6 +40,8 @@ log = logging.getLogger(__name__)
 
 HDL64_ROWS = 64
 POINT_BYTES = 16  # float32 x y z remission
+MAX_RANGE_M = 1000.0   # m; farther is no lidar return (an HDL-64E reaches 120 m)
+SEMANTICKITTI_IDS = np.array(sorted(SEMANTICKITTI_TO_CURBNET), dtype=np.uint32)  # the classes a .label may hold
 # curbnet id -> the SemanticKITTI id written for it (reads back to the same curbnet id)
 CURBNET_TO_SEMANTICKITTI = np.array([0, 0, 70, 72, 40, 60, 48, 10, 18, 20, 30, 51, 81, 50], dtype=np.uint32)
 assert all(SEMANTICKITTI_LUT[CURBNET_TO_SEMANTICKITTI[i]] == i for i in NAMES)
@@ -76,6 +78,10 @@ def read_label(path: str | Path, n_points: int) -> np.ndarray:
     if lab.size != n_points:
         raise CurbnetInputError(path, f"{lab.size} labels for {n_points} points")
     sem = lab & 0xFFFF
+    unknown = ~np.isin(sem, SEMANTICKITTI_IDS)
+    if unknown.any():  # a garbled file, not a class (issue 14: never a silent wrong answer)
+        raise CurbnetInputError(path, f"label id {int(sem[unknown][0])} is no SemanticKITTI class "
+                                      f"({int(unknown.sum())} such points)")
     known = sem < SEMANTICKITTI_LUT.size
     return np.where(known, SEMANTICKITTI_LUT[np.where(known, sem, 0)], UNLABELLED).astype(np.uint8)
 
@@ -106,7 +112,12 @@ def read_times(path: str | Path) -> np.ndarray:
     rows = _lines(path)
     if not rows:
         raise CurbnetInputError(path, "empty: no times")
-    return np.array([_numbers(path, k, s, 1)[0] for k, s in rows])
+    times = np.array([_numbers(path, k, s, 1)[0] for k, s in rows])
+    bad = np.flatnonzero(np.diff(times) <= 0)
+    if bad.size:
+        raise CurbnetInputError(path, f"line {rows[bad[0] + 1][0]}: times must increase ({times[bad[0] + 1]:.6g} s "
+                                      f"after {times[bad[0]]:.6g} s)")
+    return times
 
 
 def read_calib(path: str | Path) -> np.ndarray:
@@ -138,7 +149,25 @@ def read_poses(path: str | Path) -> np.ndarray:
     out = np.tile(np.eye(4), (len(rows), 1, 1))
     for i, (k, s) in enumerate(rows):
         out[i, :3, :4] = _numbers(path, k, s, 12).reshape(3, 4)
+        R = out[i, :3, :3]
+        if np.abs(R.T @ R - np.eye(3)).max() > 1e-3 or np.linalg.det(R) < 0:
+            raise CurbnetInputError(path, f"line {k}: the pose's rotation is not a rotation")
     return out
+
+
+def check_points(source: str, pts: np.ndarray, profile: SensorProfile) -> None:
+    """A .bin holds returns only: every value finite, none at the origin or beyond MAX_RANGE_M,
+    remission within the sensor's 0..intensity_max (issue 14)."""
+    if not np.isfinite(pts).all():
+        raise CurbnetInputError(source, f"{int((~np.isfinite(pts).all(1)).sum())} points hold NaN or infinite values")
+    r = np.sqrt((pts[:, :3].astype(np.float64) ** 2).sum(1))              # (N,) m
+    if (r == 0).any():
+        raise CurbnetInputError(source, f"{int((r == 0).sum())} points lie exactly at the origin: not lidar returns")
+    if r.max() > MAX_RANGE_M:
+        raise CurbnetInputError(source, f"a point lies {r.max():.3g} m from the sensor (limit {MAX_RANGE_M:.0f} m)")
+    if pts[:, 3].min() < 0 or pts[:, 3].max() > profile.intensity_max:
+        raise CurbnetInputError(source, f"remission outside the sensor's 0..{profile.intensity_max:g} "
+                                        f"({pts[:, 3].min():.3g}..{pts[:, 3].max():.3g})")
 
 
 def lidar_poses(camera_poses: np.ndarray, tr: np.ndarray) -> np.ndarray:
@@ -152,6 +181,7 @@ def organize_kitti(pts: np.ndarray, labels_pt: np.ndarray | None, profile: Senso
 
     pts : (N, 4) float32 x y z remission, scan order; labels_pt : (N,) uint8 curbnet ids or None.
     """
+    check_points(source or name, pts, profile)
     xyz = pts[:, :3]
     finite = np.isfinite(pts).all(1)                                       # (N,) bool
     if not finite.any():
