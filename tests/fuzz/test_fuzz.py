@@ -37,7 +37,8 @@ def prepare_output(case, bases, out) -> None:
     if case.command == "detect":
         shutil.copytree(bases.outputs[f"detect-{case.base}"], out)
     elif case.command == "convert":
-        shutil.copytree(bases.outputs[f"convert-{case.base}"], out)
+        # an earlier conversion of this base (the organized base is no conversion: take the KITTI one's)
+        shutil.copytree(bases.outputs.get(f"convert-{case.base}", bases.outputs["convert-kitti"]), out)
     elif case.command == "show":
         out.mkdir(parents=True)
         (out / "earlier_bev.png").write_bytes(b"an earlier render")
