@@ -44,7 +44,7 @@ def median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
 
 
 def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True, *,
-                    sinks=(), inputs=None) -> dict:
+                    sinks=(), progress: bool = True, inputs=None) -> dict:
     """Run `det` over every frame of `seq`: OUT/<frame>.npz, OUT/summary.json and OUT/map.png.
 
     OUT is written as a whole (`io.atomic.run_folder`): a temp folder beside it replaces it at the
@@ -55,6 +55,7 @@ def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, wi
     before summary.json is written (a sink may add its own keys). On failure the caller aborts them.
     A sink that writes files into OUT has an attribute `run_folder`: it is set to the folder the run
     writes (the temp folder that becomes OUT), so those files are replaced with the rest.
+    `progress=False` hides the per-frame bar (curbnet.fleet's workers run many sequences at once).
     Returns the summary (frames, names, median ms per stage, map counts, the resolved config).
     """
     if inputs is None:
@@ -66,7 +67,7 @@ def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, wi
         timings: list[dict[str, float]] = []
         names: list[str] = []
         seq_map = SequenceMap() if with_map else None
-        for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=True if len(seq) < 5 else None):
+        for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=True if not progress or len(seq) < 5 else None):
             if labels == "gt" and scan.labels is None:
                 raise CurbnetInputError(scan.source or scan.name, "no labels for this frame (--labels gt needs them)")
             r = det.process(scan)

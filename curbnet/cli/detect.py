@@ -1,4 +1,5 @@
-"""`curbnet detect DATA --out OUT`: curbs of every frame of a sequence, to .npz (see curbnet.runner)."""
+"""`curbnet detect DATA... --out OUT`: curbs of every frame of one sequence (OUT/<frame>.npz, see
+curbnet.runner), or of many (OUT/<sequence>/ each, and OUT/run.json; see curbnet.fleet)."""
 from __future__ import annotations
 
 import argparse
@@ -6,6 +7,8 @@ from pathlib import Path
 
 from .. import config as config_mod
 from ..detector import DetectorConfig
+from ..errors import CurbnetInputError
+from ..fleet import complete, detect_many, is_sequence
 from ..io import load_sequence
 from ..io.atomic import check_output_folder
 from ..runner import RUN_MARKER, detect_sequence, make_detector
@@ -18,9 +21,11 @@ THREADS_HELP = ("torch threads for the CNN (1: as fast on an idle 2-core machine
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("detect", help="detect and track curbs in every frame of a sequence")
-    p.add_argument("data", type=Path, help="sequence folder: PandaSet, organized, SemanticKITTI / KITTI "
-                   "(velodyne/*.bin or loose .bin files) or plain .pcd / .ply clouds")
+    p = sub.add_parser("detect", help="detect and track curbs in every frame of a sequence (or of many)")
+    p.add_argument("data", type=Path, nargs="+",
+                   help="a sequence folder: PandaSet, organized, SemanticKITTI / KITTI (velodyne/*.bin or loose .bin "
+                        "files) or plain .pcd / .ply clouds (writes OUT/<frame>.npz); or a folder of "
+                        "sequences, or several folders (writes OUT/<sequence>/ for each and OUT/run.json)")
     p.add_argument("--out", type=Path, required=True, help="output folder: <frame>.npz and summary.json")
     p.add_argument("--labels", choices=("gt", "model"), default="model",
                    help="model: the hybrid, RangeNet's classes and curb score on raw scans (default); "
@@ -31,22 +36,48 @@ def add_parser(sub) -> None:
     p.add_argument("--sensor", default=None, help=SENSOR_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
+    p.add_argument("--workers", type=int, default=0,
+                   help="sequences at once in a local process pool (default 0: one after another, in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the sequences on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (see README)")
+    p.add_argument("--resume", action="store_true",
+                   help="skip sequences whose outputs are complete (summary.json of the same labels and config)")
     p.add_argument("--mcap", type=Path, default=None, metavar="FILE",
-                   help="also log the run to an MCAP file in Foxglove's schemas (scan with curb flags, curves, pose)")
+                   help="also log the run (one sequence) to an MCAP file in Foxglove's schemas (scan with curb flags, curves, pose)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     check_output_folder(args.out, [args.data], RUN_MARKER)  # before the model loads
     cfg = config_mod.load(DetectorConfig, args.config)
-    seq = load_sequence(args.data, args.sensor)
+    if len(args.data) == 1 and is_sequence(args.data[0]):
+        return _one(args, cfg)
+    if args.mcap is not None:
+        raise CurbnetInputError("--mcap", "logs one sequence; give one sequence folder, not many")
+    res = detect_many(args.data, args.out, args.labels, cfg, args.checkpoint, args.threads, not args.no_map,
+                      args.workers, args.scheduler, args.resume, sensor=args.sensor)
+    for r in res["sequences"]:
+        tail = {"ok": f"{r['frames']} frames, {r['seconds']:.1f} s", "skipped": "complete, skipped (--resume)",
+                "failed": f"FAILED: {r['error']}"}[r["status"]]
+        print(f"  {r['name']}: {tail}")
+    print(f"{res['ok']} ok, {res['failed']} failed, {res['skipped']} skipped of {len(res['sequences'])} sequences "
+          f"-> {args.out}/<sequence>/ ({res['executor']}, {res['seconds']:.1f} s; run summary {args.out / 'run.json'})")
+    return 2 if res["failed"] else 0
+
+
+def _one(args: argparse.Namespace, cfg: DetectorConfig) -> int:
+    """One sequence: today's layout, OUT/<frame>.npz, OUT/summary.json, OUT/map.png."""
+    if args.resume and complete(args.out, args.labels, cfg):
+        print(f"{args.out}: complete, skipped (--resume)")
+        return 0
+    seq = load_sequence(args.data[0], args.sensor)
     det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
     sinks = []
     if args.mcap is not None:
         from ..stream.mcap_log import McapSink
         sinks.append(McapSink(args.mcap))
     try:
-        summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data), not args.no_map, sinks=sinks)
+        summary = detect_sequence(seq, det, args.out, args.labels, cfg, str(args.data[0]), not args.no_map, sinks=sinks)
     except BaseException:
         for s in sinks:
             s.abort()

@@ -11,6 +11,7 @@ the Scan maps back to them (`Scan.point_cell`). Intensity is canonical reflectiv
 """
 from __future__ import annotations
 
+import hashlib
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -231,3 +232,12 @@ def write_kitti_sequence(out_dir: str | Path, scenario: str, frames: int, seed: 
             poses.append(fr.pose)
         write_kitti_meta(tmp, times, np.stack(poses))
     return out_dir
+
+
+def source_key() -> str:
+    """10 hex digits of the simulator's source files: part of every cache key of rendered scans, so
+    a changed simulator never serves old scans."""
+    h = hashlib.sha1()
+    for f in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(f.read_bytes())
+    return h.hexdigest()[:10]
