@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import config as config_mod
 from ..detector import DetectorConfig
 from ..errors import CurbnetInputError
-from ..fleet import complete, detect_many, is_sequence
+from ..fleet import RUN_SUMMARY, complete, detect_many, is_sequence
 from ..io import load_sequence
 from ..io.atomic import check_output_folder
 from ..runner import RUN_MARKER, detect_sequence, make_detector
@@ -48,9 +48,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output_folder(args.out, [args.data], RUN_MARKER)  # before the model loads
+    one = len(args.data) == 1 and is_sequence(args.data[0])
+    # before the model loads; a many-sequence OUT is marked by its run.json, one sequence's by summary.json
+    check_output_folder(args.out, args.data, RUN_MARKER if one else RUN_SUMMARY)
     cfg = config_mod.load(DetectorConfig, args.config)
-    if len(args.data) == 1 and is_sequence(args.data[0]):
+    if one:
         return _one(args, cfg)
     if args.mcap is not None:
         raise CurbnetInputError("--mcap", "logs one sequence; give one sequence folder, not many")
