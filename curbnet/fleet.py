@@ -29,7 +29,7 @@ from typing import Callable, Iterable, Iterator, Sequence
 
 from . import config as config_mod
 from .errors import CurbnetInputError
-from .io.atomic import atomic_dir, atomic_path
+from .io.atomic import atomic_path
 
 log = logging.getLogger(__name__)
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -240,8 +240,9 @@ def detect_task(task: DetectTask) -> dict:
     try:
         seq = load_sequence(task.data, task.sensor)
         det = make_detector(task.labels, task.config, Path(task.checkpoint) if task.checkpoint else None, task.threads)
-        with atomic_dir(task.out) as tmp:
-            summary = detect_sequence(seq, det, tmp, task.labels, task.config, task.data, task.with_map, progress=False)
+        # detect_sequence writes OUT whole (io.atomic.run_folder: temp beside it, lock, stale temps cleaned)
+        summary = detect_sequence(seq, det, Path(task.out), task.labels, task.config, task.data, task.with_map,
+                                  progress=False)
     except Exception as exc:   # noqa: BLE001 -- a bad sequence fails alone
         log.debug("sequence %s failed", task.name, exc_info=True)
         return _record(task, "failed", time.perf_counter() - t0, error=error_line(exc), cpu=time.process_time() - c0)

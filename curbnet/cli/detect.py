@@ -8,9 +8,11 @@ from pathlib import Path
 from .. import config as config_mod
 from ..detector import DetectorConfig
 from ..errors import CurbnetInputError
-from ..fleet import complete, detect_many, is_sequence
+from ..fleet import RUN_SUMMARY, complete, detect_many, is_sequence
 from ..io import load_sequence
-from ..runner import detect_sequence, make_detector
+from ..io.atomic import check_output_folder
+from ..runner import RUN_MARKER, detect_sequence, make_detector
+from .args import positive_int
 
 SENSOR_HELP = ("sensor profile for KITTI .bin and plain .pcd/.ply input: pandar64, hdl64 or a profile YAML "
                "(default: hdl64 for .bin; for clouds sensor.yaml beside them, or one found from a ring field)")
@@ -30,7 +32,7 @@ def add_parser(sub) -> None:
                         "gt: the paper's mode, ground-truth labels")
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
-    p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    p.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     p.add_argument("--sensor", default=None, help=SENSOR_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
@@ -46,8 +48,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    one = len(args.data) == 1 and is_sequence(args.data[0])
+    # before the model loads; a many-sequence OUT is marked by its run.json, one sequence's by summary.json
+    check_output_folder(args.out, args.data, RUN_MARKER if one else RUN_SUMMARY)
     cfg = config_mod.load(DetectorConfig, args.config)
-    if len(args.data) == 1 and is_sequence(args.data[0]):
+    if one:
         return _one(args, cfg)
     if args.mcap is not None:
         raise CurbnetInputError("--mcap", "logs one sequence; give one sequence folder, not many")

@@ -10,6 +10,7 @@ from ..errors import CurbnetInputError
 from ..sensors import SHIPPED, load_profile
 from ..sim.generate import _frame_rng, render, write_kitti_sequence, write_sequence
 from ..sim.scenarios import SCENARIOS, build_scene
+from .args import non_negative_int, positive_int
 
 
 def bench(scenario: str, frames: int, seed: int, sensor: str | None = None) -> float:
@@ -52,8 +53,8 @@ def add_parser(sub) -> None:
                                    f"OUT/truth/*.npz (--format kitti). Scenarios: {scen}")
     p.add_argument("out", help="output folder (replaced as a whole)")
     p.add_argument("--scenario", default="straight", choices=list(SCENARIOS), help="street scenario")
-    p.add_argument("--frames", type=int, default=20, help="number of scans (10 Hz)")
-    p.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same scans")
+    p.add_argument("--frames", type=positive_int, default=20, help="number of scans (10 Hz)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="random seed; the same seed gives the same scans")
     p.add_argument("--sensor", default="pandar64",
                    help=f"sensor profile: {' or '.join(SHIPPED)}, or a profile YAML (curbnet/sensors/*.yaml)")
     p.add_argument("--format", choices=("organized", "kitti"), default="organized",

@@ -15,7 +15,9 @@ from ..detector import DetectorConfig
 from ..errors import CurbnetInputError
 from ..io import load_sequence
 from ..io.atomic import atomic_path
-from ..runner import detect_sequence, make_detector
+from ..io.atomic import check_output_folder
+from ..runner import RUN_MARKER, detect_sequence, make_detector
+from .args import positive_int
 from .detect import THREADS_HELP
 
 
@@ -35,14 +37,14 @@ def add_parser(sub) -> None:
     p.add_argument("--stream-config", type=Path, default=None,
                    help="stream config YAML: hazards, curb_map, publisher sections (curbnet.stream.sink.StreamConfig)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
-    p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    p.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     p.add_argument("--map", type=Path, default=None, metavar="PREV",
                    help="previous curb map (a curb_map.geojson): changes beyond the tolerance are published as map_change events")
     p.add_argument("--mcap", type=Path, default=None, metavar="FILE", help="also log the run to an MCAP file (Foxglove schemas)")
     p.add_argument("--near-m", type=float, default=None, help="m, gap from the ego's side to a curb that raises curb_near (default 0.5)")
-    p.add_argument("--queue", type=int, default=None, help="messages held while the broker is slow or away (default 1000; oldest dropped)")
+    p.add_argument("--queue", type=positive_int, default=None, help="messages held while the broker is slow or away (default 1000; oldest dropped)")
     p.add_argument("--no-map", action="store_true", help="skip OUT/map.png")
-    p.add_argument("--bench", type=int, nargs="?", const=5000, default=None, metavar="N",
+    p.add_argument("--bench", type=positive_int, nargs="?", const=5000, default=None, metavar="N",
                    help="measure: subscribe on the same broker, report latency from detector output to subscriber for "
                         "the run, then publish N (default 5000) of its messages back to back (throughput) and up to 1000 "
                         "at 100 Hz (latency without a backlog); OUT/bench.json")
@@ -79,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from ..stream.publisher import MqttPublisher, parse_hostport
     from ..stream.realtime import Paced
     from ..stream.sink import StreamSink, topics
+    check_output_folder(args.out, [args.data], RUN_MARKER)  # before the broker and the model
     host, port = parse_hostport(args.mqtt)
     scfg = stream_config(args)
     previous = read_map(args.map) if args.map is not None else None

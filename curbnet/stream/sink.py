@@ -55,6 +55,7 @@ class StreamSink:
     def __init__(self, publisher, prefix: str, out: Path, cfg: StreamConfig | None = None,
                  previous_map: dict | None = None, event_sinks=()):
         self.publisher, self.topics, self.out = publisher, topics(prefix), Path(out)
+        self.run_folder = self.out  # where the files are written: runner.detect_sequence points it at its temp run folder
         self.cfg = cfg or StreamConfig()
         self.hazards = HazardMonitor(self.cfg.hazards)
         self.curb_map = CurbMap(self.cfg.curb_map)
@@ -83,13 +84,13 @@ class StreamSink:
 
     def close(self, summary: dict) -> None:
         """Write the map, raise its changes, drain and close the publisher, fill summary["stream"]."""
-        gj = self.curb_map.save(self.out / MAP_FILE, data=summary.get("data"))
+        gj = self.curb_map.save(self.run_folder / MAP_FILE, data=summary.get("data"))
         changes = compare_maps(gj, self.previous_map, self.cfg.curb_map) if self.previous_map is not None else []
         for ch in changes:
             self._raise("map_change", ch["side"], ch)
         if changes:
             log.warning("curb map: %d change(s) against the previous map", len(changes))
-        with atomic_path(self.out / EVENTS_FILE) as tmp:
+        with atomic_path(self.run_folder / EVENTS_FILE) as tmp:
             tmp.write_text("".join(json.dumps(e) + "\n" for e in self.events))
         stats = self.publisher.close()
         summary["stream"] = {
