@@ -23,6 +23,7 @@ import os
 import sys
 import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Sequence
@@ -89,6 +90,34 @@ def _pool_context(preload: Sequence[str]):
     return ctx
 
 
+class RespawningPool(Executor):
+    """A local process pool (one thread per worker) that `run_tasks` can replace when a worker dies.
+
+    A worker killed by a crash, the OOM killer or os._exit breaks a ProcessPoolExecutor: every task
+    in it then fails with BrokenProcessPool, the innocent ones too. `respawn()` starts a fresh pool
+    so those can run again (see run_tasks for who is retried).
+    """
+
+    def __init__(self, workers: int, preload: Sequence[str] = ()):
+        self.workers, self.preload = workers, list(preload)
+        self._pool = self._start()
+
+    def _start(self) -> ProcessPoolExecutor:
+        with _one_thread_env():   # the fork server and the workers start with one thread each
+            return ProcessPoolExecutor(self.workers, mp_context=_pool_context(self.preload),
+                                       initializer=_one_thread_worker)
+
+    def respawn(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = self._start()
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        return self._pool.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
 @contextlib.contextmanager
 def make_executor(workers: int = 0, scheduler: str | None = None, preload: Sequence[str] = ()) -> Iterator[Executor]:
     """A `concurrent.futures.Executor`: serial (workers 0), a pool of `workers` processes, or the
@@ -118,12 +147,11 @@ def make_executor(workers: int = 0, scheduler: str | None = None, preload: Seque
         finally:
             client.close()
     elif workers > 0:
-        with _one_thread_env():   # the fork server and the workers start with one thread each
-            pool = ProcessPoolExecutor(workers, mp_context=_pool_context(preload), initializer=_one_thread_worker)
-            try:
-                yield pool
-            finally:
-                pool.shutdown(wait=True, cancel_futures=True)
+        pool = RespawningPool(workers, preload)
+        try:
+            yield pool
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
     else:
         yield SerialExecutor()
 
@@ -131,20 +159,41 @@ def make_executor(workers: int = 0, scheduler: str | None = None, preload: Seque
 def run_tasks(executor: Executor, fn: Callable, tasks: Sequence, on_error: Callable, progress: str = "") -> list:
     """fn(task) for every task on `executor`; results in task order.
 
-    A task whose future raises (a worker died, or fn raised) becomes on_error(task, exc), so one
-    broken task never stops the others.
+    A task whose future raises (fn raised, or its worker died) becomes on_error(task, exc), so one
+    broken task never stops the others. When a worker dies in a RespawningPool, every task then in
+    the pool fails with it: those run again in a fresh pool, and the ones that fail so a second
+    time run alone, one at a time, so that only a task that kills its worker by itself fails
+    ("worker process died").
     """
     from tqdm import tqdm
-    futures = {executor.submit(fn, t): i for i, t in enumerate(tasks)}
     out: list = [None] * len(tasks)
+    respawn = getattr(executor, "respawn", None)
+    strikes = [0] * len(tasks)    # times each task was in a pool that broke
+    todo = list(range(len(tasks)))
     with tqdm(total=len(tasks), desc=progress or "tasks", unit="task", disable=not progress or len(tasks) < 2) as bar:
-        for fut in as_completed(futures):
-            i = futures[fut]
-            try:
-                out[i] = fut.result()
-            except Exception as exc:   # noqa: BLE001 -- isolated per task, reported in its record
-                out[i] = on_error(tasks[i], exc)
-            bar.update(1)
+        while todo:
+            together = [i for i in todo if strikes[i] < 2]
+            # tasks that broke a pool twice run alone: the batch is one of them
+            batch = together if together else todo[:1]
+            futures = {executor.submit(fn, tasks[i]): i for i in batch}
+            broke = []
+            for fut in as_completed(futures):
+                i = futures[fut]
+                try:
+                    out[i] = fut.result()
+                except BrokenProcessPool as exc:
+                    strikes[i] += 1
+                    if respawn is None or (len(batch) == 1 and strikes[i] >= 2):
+                        out[i] = on_error(tasks[i], BrokenProcessPool(f"worker process died running this task ({exc})"))
+                    else:
+                        broke.append(i)
+                        continue
+                except Exception as exc:   # noqa: BLE001 -- isolated per task, reported in its record
+                    out[i] = on_error(tasks[i], exc)
+                bar.update(1)
+            if respawn is not None and any(isinstance(f.exception(), BrokenProcessPool) for f in futures):
+                respawn()
+            todo = [i for i in todo if i in broke or (i not in batch)]
     return out
 
 

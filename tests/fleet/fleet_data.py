@@ -49,3 +49,13 @@ def output_digests(out: Path) -> dict:
         got[d.name] = {"npz": {p.name: npz_digest(p) for p in sorted(d.glob("*.npz"))},
                        "map": hashlib.sha256((d / "map.png").read_bytes()).hexdigest(), "summary": s}
     return got
+
+
+def exit_on_three(x: int) -> int:
+    """A task that kills its worker process (as a crash or the OOM killer would) for x == 3."""
+    import os
+    import time
+    if x == 3:
+        os._exit(3)
+    time.sleep(0.2)    # others are still in the pool when three dies
+    return 10 * x

@@ -7,10 +7,10 @@ import shutil
 
 import pytest
 
-from fleet_data import fleet_seqs, output_digests  # noqa: F401  (fleet_seqs: a fixture)
+from fleet_data import exit_on_three, fleet_seqs, output_digests  # noqa: F401  (fleet_seqs: a fixture)
 from curbnet.cli import main
 from curbnet.errors import CurbnetInputError
-from curbnet.fleet import SerialExecutor, complete, error_line, find_sequences, run_tasks
+from curbnet.fleet import SerialExecutor, complete, error_line, find_sequences, make_executor, run_tasks
 
 
 def _detect(data, out, *extra) -> int:
@@ -121,6 +121,14 @@ def _half(x):
 def test_run_tasks_isolates_a_raising_task():
     got = run_tasks(SerialExecutor(), _half, [1, 2, 4], lambda t, exc: ("failed", t, error_line(exc)))
     assert got == [0.5, ("failed", 2, "ValueError: two is bad"), 2.0]
+
+
+def test_a_worker_that_dies_fails_its_task_alone():
+    # in a plain ProcessPoolExecutor every task in the pool when 3 dies would fail with it
+    with make_executor(2) as ex:
+        got = run_tasks(ex, exit_on_three, [1, 2, 3, 4, 5, 6], lambda t, exc: ("failed", t, error_line(exc)))
+    assert [g for g in got if isinstance(g, int)] == [10, 20, 40, 50, 60]
+    assert got[2][:2] == ("failed", 3) and "worker process died" in got[2][2]
 
 
 def test_workers_and_scheduler_together_is_an_input_error(fleet_seqs, tmp_path, capsys):
