@@ -31,8 +31,8 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   height_min_from: 10.0  # m, range where the extra lower limit starts
   band_m: 0.15  # m, cells within this arc of a height-step peak are curb
   window_m: 0.3  # m, half window for smoothness and height deviation
-  smoothness_min: 0.0005  # 1, LOAM curvature lower limit (edge points are high)
-  height_std_min: 0.01  # m, std of z over +-window_m, lower limit
+  smoothness_min: 0.0  # 1, LOAM curvature lower limit (edge points are high)
+  height_std_min: 0.0  # m, std of z over +-window_m, lower limit
   continuity_k: 2.0  # 1, ring gap < k * r * dtheta * columns apart (Wang 2021: 2)
   continuity_slack: 0.05  # m, added to the ring gap limit (range noise)
   column_gap_max: 1.5  # m, largest gap between adjacent rings in one column
@@ -40,17 +40,31 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   step_max: 0.4  # m
   jump_max: 4.0  # m, ...and at most this long is a curb step, not an occlusion
   clean_windows: false  # true: side windows may hold no occlusion gap (fewer false steps at cars)
+  band_at_foot: false  # the band_m band is centred on each crossing's foot (else its peak)
   max_window_points: 96  # points, +-window_m windows are cut to this many (near the sensor)
-  detrended_step: true  # the step model with a common slope removed (curbnet.stages.features.height_step.detrended_step)
-  ramp_flat_ratio: 0.3  # 1, a ramp-like step (plain side-window mean difference) needs outer windows this flat relative to the step (0: off)
-  outward_rise: true  # feet (the points fitted) only where the step rises away from the ego (|y| grows)
-  ramp_scales: [1.0, 2.0]  # 1, side window lengths (times side_far) of the ramp test (longer ramps at shallow crossings)
-  face_fraction: 0.2  # 1, face points from a foot up to this fraction of the step height are fitted too (0: off)
-  foot_tol: 0.03  # m, a foot point lies at most this far above the lowest road-side height near the step
-  foot_band_m: 0.1  # m, around a foot, road-level points this close (horizontally) are foot too
-  vertical_cols: 12  # columns, a ring candidate needs one in an adjacent ring within this (used when vertical_m is 0)
-  vertical_m: 2.5  # m, horizontal: a ring candidate needs one in an adjacent ring this close (a ring meeting a curb at a shallow angle crosses it tens of columns from the next ring's crossing)
+  agree_m: 2.0  # m, crossings (feet, XY) this close are a crossing's neighbours (agreement.py; 0: off)
+  agree_min: 3  # crossings, at least this many neighbours, itself included...
+  agree_other: 1  # ...of them at least this many on other rings / columns...
+  agree_tol: 0.15  # m, ...lying on a line: smaller principal std at most this...
+  agree_extent: 0.3  # m, ...larger principal std at least this
   across_rings: true  # also search along columns (curbs the rings run parallel to)
+  step_scales: [1.0, 2.0]  # 1, side_far is stretched by each (a ring crossing a smeared face obliquely climbs it over metres); per entry the largest step counts
+  eval_spacing_m: 0.08  # m, along rings the step is evaluated at most this often (0: every point)
+  scale_gate: 0.0  # 1, the longer scales are computed only where the first reaches this x height_min
+  road_slope_max: 0.15  # 1, the road side's slope along a line is clipped to +-this
+  road_flatter: 0.02  # 1, the road side is the flatter one: at most this much steeper than the raised side
+  step_t: 3.0  # 1, the step must exceed this many standard errors of the line's noise
+  level_ratio: 0.5  # 1, beyond the raised side the surface may rise at most this x the step more than the road's grade (road_line.levels_off; 0: off)
+  level_needs_outer: false  # the level test needs points beyond the raised side (else it passes)
+  raised_share: 0.0  # 1, the raised side window must hold this share of raised classes (Sidewalk, Ground) when the caller passes them (0: off)
+  side_cover: 0.5  # 1, both side windows must hold points over this share of their length (0: off)
+  foot_noise_k: 2.0  # 1, a foot lies within max(foot_tol, this x the line's noise) of the road line
+  outward_rise: true  # feet (the points fitted) only where the step rises away from the ego (|y| grows)
+  face_fraction: 0.2  # 1, face points from a foot up to this fraction of the step height are fitted too (0: off)
+  foot_tol: 0.01  # m, a foot point lies at most this far above the lowest road-side height near the step
+  foot_refits: 2  # times the road line is fitted again beyond the foot found (grazing rings)
+  foot_gap_m: 0.2  # m, a road point this far before a low face point is not the foot (sparse lines; 0: off)
+  foot_band_m: 0.1  # m, around a foot, road-level points this close (horizontally) are foot too
   score_min: 0.5  # 1, with a curb score, cells below it are no candidates...
   score_confident: 0.9  # 1, ...and from score_min to this score the lower limits of the tests (height step, height std, smoothness) scale...
   limit_at_min: 1.0  # ...from this factor (where the CNN barely passes the gate; > 1 tightens)...
@@ -71,11 +85,13 @@ fitting:  # FitConfig (curbnet.stages.fitting)
   min_x: -30.0  # m, points farther behind the ego are not fitted
   iterations: 100  # RANSAC hypotheses per side
   max_distance: 0.1  # m, |y - f(x)| of an inlier
-  min_inliers: 30  # points, fewer inliers: no fit
-  min_extent: 4.0  # m, inliers must span at least this much in x
-  max_behind: 5.0  # m, the inliers reach at least to x = -max_behind: a curb seen only behind (often a corner's) says little about the road ahead
-  max_reach_gap: 15.0  # m, some inlier lies within this |x| of the ego (a quadratic from points far behind or ahead only extrapolates badly to the ego)
+  min_inliers: 10  # points, fewer inliers: no fit
+  min_weight: 3.0  # the inliers' weights sum to at least this (with weights per crossing: crossings)
+  min_extent: 2.0  # m, inliers must span at least this much in x
+  max_reach_gap: 30.0  # m, some inlier lies within this |x| of the ego (a quadratic from points far behind or ahead only extrapolates badly to the ego)
+  max_behind: 30.0  # m, the inliers reach at least to x = -max_behind: a curb seen only behind (often a corner's) says little about the road ahead
   curvature_std: 0.0005  # 1/m, zero-mean prior std of a in the final refit, so short far stretches do not bend the fit (0: off)
+  slope_std: 0.05  # 1, prior std of b (the curb's angle to the heading) in the final refit (0: off)
   max_curvature: 0.03  # 1/m, |a| above this (radius < ~17 m) is implausible
   max_slope: 0.35  # 1, |b| above this (19 deg to the heading) is not the ego road
   max_points: 1000  # points scored per hypothesis; more are subsampled (seeded)
@@ -92,10 +108,19 @@ tracking:  # TrackConfig (curbnet.stages.tracking)
   gate_x: 20.0  # m, ahead of the ego over which the gate compares curves
   max_misses: 3  # frames without a usable fit before the side is dropped...
   max_coast: 10  # ...or, while this frame's candidates still lie on the predicted curve (support), this many (a curb glimpsed between parked cars keeps its track)
+  confidence_m: 0.15  # m, the side confidence is the chance of being within this
   pause_after: 3  # frames in a row with more roads ahead than behind: pause
   resume_after: 2  # frames in a row without: resume
+segments:  # SegmentConfig (curbnet.stages.segments)
+  enabled: true
+  link_m: 2.5  # m, crossings this close (XY) belong to one segment
+  min_crossings: 4  # crossings, fewer: no segment
+  min_length: 2.0  # m, a shorter segment (end to end along the chain) is dropped
+  step_m: 1.0  # m, the chained points are averaged into vertices this far apart
+  off_fit_m: 0.3  # m, crossings within this of a side fit (inside its support) are that fit's
 queue_frames: 5  # frames, candidate points of this many recent frames are fitted
 max_gap_s: 0.15  # s, a longer time step between frames resets queue and tracker
 fit_band_m: 0.15  # m, on-road cells this close (in y) to a fitted curb, within its inliers' x span, are curb too (rings running along a curb; 0: off)
+column_fit_weight: 0.2  # 1, weight of a foot found along a column (across the rings) in the fits
 support_m: 0.15  # m, a tracked side without a fit is supported by this frame's candidates this close to its predicted curve...
 support_points: 3  # ...at least this many

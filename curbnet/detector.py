@@ -16,15 +16,18 @@ import numpy as np
 from .config import require
 from .errors import CurbnetInputError
 from .stages.features import FeatureConfig, curb_features
-from .stages.fitting import FitConfig, innermost, left_of, ransac_quadratic
+from .classes import GROUND, SIDEWALK
+from .stages.fitting import FitConfig, fit_covariance, innermost, left_of, ransac_quadratic
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
 from .stages.road_angles import RoadAnglesConfig, count_ahead_behind, forward_rear, road_angles
-from .stages.roi import RoiConfig, cell_points, drivable_cells, roi_mask, split_on_off
+from .stages.roi import RoiConfig, cell_points, class_mask, drivable_cells, roi_mask, split_on_off
+from .stages.segments import SegmentConfig, curb_segments, on_fit
 from .scan import Scan
-from .stages.tracking import CurbTracker, TrackConfig
+from .stages.tracking import CurbTracker, TrackConfig, confidence
 
 log = logging.getLogger(__name__)
+COLUMN_CELL_M = 0.5   # m, column crossings whose feet share a square this large count as one (foot_weights)
 
 
 @dataclass
@@ -35,10 +38,12 @@ class DetectorConfig:
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     fitting: FitConfig = field(default_factory=FitConfig)
     tracking: TrackConfig = field(default_factory=TrackConfig)
+    segments: SegmentConfig = field(default_factory=SegmentConfig)
     queue_frames: int = 5          # frames, candidate points of this many recent frames are fitted
     max_gap_s: float = 0.15        # s, a longer time step between frames resets queue and tracker
     fit_band_m: float = 0.15       # m, on-road cells this close (in y) to a fitted curb, within its
                                    # inliers' x span, are curb too (rings running along a curb; 0: off)
+    column_fit_weight: float = 0.2 # 1, weight of a foot found along a column (across the rings) in the fits
     support_m: float = 0.15        # m, a tracked side without a fit is supported by this frame's
     support_points: int = 3        # candidates this close to its predicted curve, at least this many
 
@@ -60,11 +65,40 @@ class CurbResult:
     right_cov: np.ndarray          # (3, 3)
     left_support: np.ndarray       # (2,) m, x range (sensor frame) of the points the left fit rests on; NaN: no fit
     right_support: np.ndarray      # (2,)
+    left_conf: float               # [0, 1], chance the tracked left curve lies within TrackConfig.confidence_m of
+                                   # its estimate over 0..gate_x ahead (from left_cov); 0 when not tracking
+    right_conf: float
+    segments: list                 # curbs off the two side fits (cross streets, medians, corners): (K, 2)
+                                   # float64 polylines, metres, sensor frame
     road_angles: np.ndarray        # (K,) deg, 0-360 CCW from forward, road segment centres
     n_ahead: int                   # road segments ahead of the ego
     n_behind: int                  # road segments behind
     tracking: str                  # tracker state: idle, tracking, paused
     timings: dict[str, float]      # stage -> ms
+
+
+def foot_weights(feat, column_weight: float) -> np.ndarray:
+    """(H*W,) float, each foot cell's weight in the fits: every crossing of a curb counts once.
+
+    A ring grazing a curb beside the ego leaves a hundred foot points on one short stretch, a
+    ring crossing it 20 m ahead two or three: by point count the first decides the fit's angle
+    alone. So a crossing's foot cells share one unit of weight; feet found along columns (up to a
+    ring gap from the bottom edge) weigh column_weight.
+    """
+    out = np.zeros(feat.foot.size)
+    cells, of = feat.cross_cells, feat.cross_of                          # (K,) flat cells, crossing
+    fit = feat.foot.reshape(-1)[cells]
+    n = np.bincount(of[fit], minlength=feat.cross_xy.shape[0])           # (P,) foot cells per crossing
+    share = 1.0 / np.maximum(n, 1)                                       # (P,) weight of each foot cell
+    # Adjacent columns cross a curb beside the ego between the same two rings: a hundred
+    # crossings of one ring gap are one observation, so column crossings whose feet share a
+    # COLUMN_CELL_M square share column_weight.
+    col = np.bincount(of[fit], feat.foot_ring.reshape(-1)[cells[fit]], minlength=n.size) == 0   # (P,) column crossings
+    key = np.floor(feat.cross_xy / COLUMN_CELL_M).astype(np.int64)      # (P, 2)
+    _, inv, cnt = np.unique(key[col], axis=0, return_inverse=True, return_counts=True)
+    share[col] *= column_weight / cnt[inv.reshape(-1)]
+    out[cells[fit]] = share[of[fit]]
+    return out
 
 
 class CurbDetector:
@@ -135,7 +169,9 @@ class CurbDetector:
         forward, rear = forward_rear(angles)
         lap("road_angles")
 
-        curb, foot = curb_features(scan.xyz, on_road, cfg.features, curb_score)  # (H, W) bool each
+        raised = class_mask(labels, (GROUND, SIDEWALK)) if cfg.features.raised_share > 0 else None
+        feat = curb_features(scan.xyz, on_road, cfg.features, curb_score, raised)
+        curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():
             log.info("%s: no curb candidates", scan.name)
         lap("features")
@@ -145,7 +181,9 @@ class CurbDetector:
 
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
         cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
-        cand_w = np.ones(cand_xyz.shape[0]) if curb_score is None else np.asarray(curb_score, float)[foot]
+        cand_w = foot_weights(feat, cfg.column_fit_weight)[foot.reshape(-1)]             # (M,)
+        if curb_score is not None:
+            cand_w = cand_w * np.asarray(curb_score, float)[foot]
         self.queue.add(cand_xyz, cand_w)
         pts, wts = self.queue.points()                                     # (sum M, 3) m, (sum M,)
         lap("queue")
@@ -154,7 +192,7 @@ class CurbDetector:
         near = (np.abs(pts[:, 1]) <= cfg.fitting.max_lateral) & (pts[:, 0] >= cfg.fitting.min_x)
         cur = np.zeros(pts.shape[0], dtype=bool)
         cur[-cand_xyz.shape[0]:] = cand_xyz.shape[0] > 0                   # the current frame's points
-        fits, inliers, support, span = {}, {}, {}, {}
+        fits, inliers, support, span, fit_cov = {}, {}, {}, {}, {}
         for side, mask in (("left", is_left & near), ("right", ~is_left & near)):
             track = getattr(self.tracker, side).kf
             support[side] = track is not None and int(np.sum(
@@ -175,12 +213,22 @@ class CurbDetector:
             img = np.zeros(scan.shape, dtype=bool)
             img[foot] = sel[cur]
             fits[side], inliers[side] = coef, img
+            fit_cov[side] = fit_covariance(pts[mask, :2], inl, cfg.fitting, wts[mask]) if np.isfinite(coef).all() else None
         if cfg.fit_band_m > 0:
             curb = curb | self._near_fits(scan.xyz, on_road, fits, inliers)
         lap("fitting")
 
+        # The crossings off both side fits are the other curbs of the scene.
+        off = ~(on_fit(feat.cross_xy, fits["left"], span["left"], cfg.segments.off_fit_m)
+                | on_fit(feat.cross_xy, fits["right"], span["right"], cfg.segments.off_fit_m))
+        segments = curb_segments(feat.cross_xy[off], cfg.segments)
+        lap("segments")
+
         lt, rt, state = self.tracker.step(fits["left"], fits["right"], n_ahead, n_behind,
-                                          (support["left"], support["right"]))
+                                          (support["left"], support["right"]),
+                                          (fit_cov["left"], fit_cov["right"]), (span["left"], span["right"]))
+        conf = {side: confidence(getattr(self.tracker, side).covariance(), cfg.tracking.confidence_m,
+                                 np.linspace(0.0, cfg.tracking.gate_x, 5)) for side in ("left", "right")}
         lap("tracking")
         curb_points = scan.to_points(curb, fill=False)                     # (N,) bool per input point
         lap("output")
@@ -190,7 +238,8 @@ class CurbDetector:
                           left_inliers=inliers["left"], right_inliers=inliers["right"],
                           left_tracked=lt, right_tracked=rt,
                           left_cov=self.tracker.left.covariance(), right_cov=self.tracker.right.covariance(),
-                          left_support=span["left"], right_support=span["right"], road_angles=angles,
+                          left_support=span["left"], right_support=span["right"],
+                          left_conf=conf["left"], right_conf=conf["right"], segments=segments, road_angles=angles,
                           n_ahead=n_ahead, n_behind=n_behind, tracking=state, timings=tm)
 
     def _near_fits(self, xyz: np.ndarray, on_road: np.ndarray, fits: dict, inliers: dict) -> np.ndarray:

@@ -42,6 +42,25 @@ def median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
     return med
 
 
+def side_fields(r) -> dict[str, np.ndarray]:
+    """The per-side npz fields beyond the fits: support (2,), tracked covariance (3, 3), confidence ()."""
+    out = {}
+    for side in ("left", "right"):
+        out[f"{side}_support"] = np.asarray(getattr(r, f"{side}_support"), np.float64)
+        out[f"{side}_cov"] = np.asarray(getattr(r, f"{side}_cov"), np.float64)
+        out[f"{side}_conf"] = np.float64(getattr(r, f"{side}_conf"))
+    return out
+
+
+def segment_arrays(segments: list) -> dict[str, np.ndarray]:
+    """The extra curb segments as npz arrays: `segments` (V, 2) float64 vertices (m, sensor frame),
+    `segment_id` (V,) int64, the polyline each vertex belongs to (0.., vertices in order)."""
+    if not segments:
+        return {"segments": np.zeros((0, 2)), "segment_id": np.zeros(0, np.int64)}
+    return {"segments": np.concatenate(segments).astype(np.float64),
+            "segment_id": np.repeat(np.arange(len(segments)), [len(s) for s in segments]).astype(np.int64)}
+
+
 def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, with_map: bool = True) -> dict:
     """Run `det` over every frame of `seq`: OUT/<frame>.npz, OUT/summary.json and OUT/map.png.
 
@@ -49,6 +68,7 @@ def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, wi
     """
     timings: list[dict[str, float]] = []
     names: list[str] = []
+    segments: dict[str, list] = {}   # frame -> its extra curb segments, lists of [x, y] (m, sensor frame)
     seq_map = SequenceMap() if with_map else None
     for scan in tqdm(seq, total=len(seq), desc="detect", unit="frame", disable=len(seq) < 5):
         if labels == "gt" and scan.labels is None:
@@ -59,11 +79,13 @@ def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, wi
         with atomic_path(out / f"{scan.name}.npz") as tmp:
             with open(tmp, "wb") as fh:
                 np.savez_compressed(fh, curb=r.curb_points.astype(bool), left=r.left, right=r.right,
-                                    left_tracked=r.left_tracked, right_tracked=r.right_tracked)
+                                    left_tracked=r.left_tracked, right_tracked=r.right_tracked,
+                                    **side_fields(r), **segment_arrays(r.segments))
         timings.append(r.timings)
         names.append(scan.name)
+        segments[scan.name] = [np.round(seg, 2).tolist() for seg in r.segments]
     summary = {"data": data_name, "labels": labels, "frames": len(names), "names": names,
-               "median_ms": median_ms(timings), "config": config_mod.to_dict(config)}
+               "median_ms": median_ms(timings), "segments": segments, "config": config_mod.to_dict(config)}
     if seq_map is not None:
         summary["map"] = seq_map.counts()   # frames with a fit / track per side, points drawn
         seq_map.save(out / "map.png", f"curbnet detect --labels {labels}: {Path(data_name).name}, "

@@ -26,7 +26,13 @@ def _check_result(r: CurbResult, scan: Scan):
         if np.isfinite(span).all():   # the support covers this frame's inliers
             xs = scan.xyz[getattr(r, f"{side}_inliers"), 0]
             assert span[0] <= span[1] and (xs.size == 0 or (span[0] <= xs.min() + 1e-4 and xs.max() <= span[1] + 1e-4))
-    assert {"roi", "features", "registration", "fitting", "tracking"} <= set(r.timings)
+    for side in ("left", "right"):
+        conf = getattr(r, f"{side}_conf")
+        assert 0.0 <= conf <= 1.0 and (conf > 0) <= np.isfinite(getattr(r, f"{side}_tracked")).all()
+    assert isinstance(r.segments, list)
+    for seg in r.segments:
+        assert seg.ndim == 2 and seg.shape[1] == 2 and len(seg) >= 2 and np.isfinite(seg).all()
+    assert {"roi", "features", "registration", "fitting", "segments", "tracking"} <= set(r.timings)
 
 
 def test_straight_street_end_to_end():
@@ -133,12 +139,21 @@ def test_registration_failure_clears_queue(caplog):
     assert "registration failed" in caplog.text and len(det.queue) == 1
 
 
-def _max_err(coef, line):
-    """Max |y error| (m) of y = a x^2 + b x + c against a truth polyline over 0-20 m ahead."""
+def _max_err(coef, line, support=None):
+    """Max |y error| (m) of y = a x^2 + b x + c against a truth polyline over 0-20 m ahead; None
+    when the line has fewer than 10 vertices there. A fit whose support (2,) lies wholly behind
+    the ego claims nothing ahead (issue 12: a curb seen only behind still gives a fit): it is
+    judged over its support instead."""
     m = (line[:, 0] >= 0) & (line[:, 0] <= 20)
     if m.sum() < 10:
         return None
-    return float(np.abs(np.polyval(coef, line[m, 0]) - line[m, 1]).max()) if np.isfinite(coef).all() else np.inf
+    if not np.isfinite(coef).all():
+        return np.inf
+    if support is not None and np.isfinite(support).all() and support[1] < 0:
+        m = (line[:, 0] >= support[0]) & (line[:, 0] <= support[1])
+        if m.sum() < 2:
+            return np.inf
+    return float(np.abs(np.polyval(coef, line[m, 0]) - line[m, 1]).max())
 
 
 def _visible(scan, truth, line, min_cells=20, min_span=5.0):
@@ -162,8 +177,9 @@ def _sim_errors(scenario, frames=20, seed=0):
     for scan, truth in sim.simulate(scenario, frames, seed):
         r = det.process(scan)
         states.append(r.tracking)
-        for coef, coef_t, line in ((r.left, r.left_tracked, truth.left), (r.right, r.right_tracked, truth.right)):
-            e = _max_err(coef, line)
+        for coef, coef_t, line, span in ((r.left, r.left_tracked, truth.left, r.left_support),
+                                         (r.right, r.right_tracked, truth.right, r.right_support)):
+            e = _max_err(coef, line, span)
             if e is not None and _visible(scan, truth, line):
                 errs.append(e)
                 tracked.append(_max_err(coef_t, line))
@@ -232,8 +248,12 @@ def test_cli_detect_and_bench_on_an_organized_folder(tmp_path, capsys):
     z = np.load(out / "002.npz")
     assert z["curb"].shape == (scans[0].valid.size,) and z["curb"].dtype == bool and z["curb"].any()
     assert np.isfinite(z["left"]).all() and z["left_tracked"].shape == (3,)
+    assert z["left_support"].shape == (2,) and z["left_support"][1] - z["left_support"][0] > 5
+    assert z["left_cov"].shape == (3, 3) and 0 < float(z["left_conf"]) <= 1
+    assert z["segments"].shape[1] == 2 and z["segment_id"].shape == (z["segments"].shape[0],)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 3 and "features" in summary["median_ms"] and "fitting" in summary["config"]
+    assert set(summary["segments"]) == {s.name for s in scans}
     assert (out / "map.png").stat().st_size > 0 and summary["map"]["left"] == 3   # the run's world map
     assert not list(out.glob(".*"))                       # no temporary files left behind
     # The default is the hybrid: RangeNet's classes on the raw scan.

@@ -14,6 +14,16 @@ import numpy as np
 from ..stages.fitting import NO_FIT, FitConfig, innermost, left_of, ransac_quadratic
 from ..scan import Scan
 
+# The baselines' own side-fit gates (0.15 m inliers; at least 30 of them over 4 m, reaching
+# within 15 m of the ego and at least to 5 m behind it), independent of the detector's defaults.
+BASELINE_FIT = dict(max_distance=0.15, min_inliers=30, min_extent=4.0, max_reach_gap=15.0, max_behind=5.0,
+                    curvature_std=0.0005, slope_std=0.0)
+
+
+def baseline_fit() -> FitConfig:
+    """A FitConfig with the baselines' gates (BASELINE_FIT)."""
+    return FitConfig(**BASELINE_FIT)
+
 
 @dataclass
 class BaselineResult:

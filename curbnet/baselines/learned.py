@@ -10,13 +10,13 @@ from dataclasses import dataclass, field
 
 from ..stages.fitting import FitConfig
 from ..scan import Scan
-from .common import BaselineResult, score_detection
+from .common import BaselineResult, score_detection, baseline_fit
 
 
 @dataclass
 class LearnedConfig:
     threshold: float = 0.5           # curb probability at or above which a cell is curb
-    fitting: FitConfig = field(default_factory=lambda: FitConfig(max_distance=0.15))
+    fitting: FitConfig = field(default_factory=baseline_fit)
 
 
 class LearnedDetector:

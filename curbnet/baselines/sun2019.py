@@ -30,7 +30,7 @@ from ..stages.features import vertical_continuity
 from ..stages.fitting import FitConfig
 from ..stages.roi import RoiConfig, roi_mask, road_rows, split_on_off
 from ..scan import Scan
-from .common import BaselineResult, Laps, RingWindows, fit_sides
+from .common import BaselineResult, Laps, RingWindows, fit_sides, baseline_fit
 
 
 @dataclass
@@ -43,7 +43,7 @@ class SunConfig:
     gap_k: float = 2.0              # horizontal continuity: ring gap < gap_k * r * dtheta
     min_run: int = 2                # horizontal continuity: candidates in a row along the ring
     vertical_cols: int = 8          # vertical continuity: a candidate in an adjacent ring within this
-    fitting: FitConfig = field(default_factory=lambda: FitConfig(max_distance=0.15))
+    fitting: FitConfig = field(default_factory=baseline_fit)
 
 
 def sun_features(xyz: np.ndarray, on_road: np.ndarray, cfg: SunConfig) -> np.ndarray:

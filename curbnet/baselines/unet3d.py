@@ -12,14 +12,14 @@ from pathlib import Path
 
 from ..stages.fitting import FitConfig
 from ..scan import Scan
-from .common import BaselineResult, score_detection
+from .common import BaselineResult, score_detection, baseline_fit
 
 
 @dataclass
 class Voxel3DConfig:
     threshold: float = 0.5           # curb probability at or above which a cell is curb
     threads: int = 2                 # torch CPU threads
-    fitting: FitConfig = field(default_factory=lambda: FitConfig(max_distance=0.15))
+    fitting: FitConfig = field(default_factory=baseline_fit)
 
 
 class Unet3dDetector:

@@ -28,7 +28,7 @@ from ..stages.fitting import FitConfig
 from ..stages.road_angles import RoadAnglesConfig, forward_rear, road_angles
 from ..stages.roi import RoiConfig, roi_mask, split_on_off
 from ..scan import Scan
-from .common import BaselineResult, Laps, RingWindows, fit_sides
+from .common import BaselineResult, Laps, RingWindows, fit_sides, baseline_fit
 
 
 @dataclass
@@ -41,7 +41,7 @@ class WangConfig:
     smoothness_min: float = 0.001    # 1, LOAM curvature
     gap_k: float = 2.0               # ring gap < gap_k * r * dtheta
     road_angles: RoadAnglesConfig = field(default_factory=lambda: RoadAnglesConfig(median_size=7, road_extent=False))
-    fitting: FitConfig = field(default_factory=lambda: FitConfig(max_distance=0.15))
+    fitting: FitConfig = field(default_factory=baseline_fit)
 
 
 def wang_features(xyz: np.ndarray, on_road: np.ndarray, cfg: WangConfig) -> np.ndarray:

@@ -36,7 +36,7 @@ from ..stages.fitting import FitConfig
 from ..stages.road_angles import RoadAnglesConfig, beam_profile, forward_rear, merge_angles
 from ..stages.roi import RoiConfig, roi_mask
 from ..scan import Scan
-from .common import BaselineResult, Laps, RingWindows, fit_sides
+from .common import BaselineResult, Laps, RingWindows, fit_sides, baseline_fit
 
 
 @dataclass
@@ -52,7 +52,7 @@ class ZhangConfig:
     dz_max: float = 0.3              # m
     z_std_min: float = 0.01          # m
     slope_min_deg: float = 3.0       # deg, height range over the distance between the window's highest and lowest point
-    fitting: FitConfig = field(default_factory=lambda: FitConfig(max_distance=0.15))
+    fitting: FitConfig = field(default_factory=baseline_fit)
 
 
 def ground_plane(xyz: np.ndarray, valid: np.ndarray, cfg: ZhangConfig) -> np.ndarray:

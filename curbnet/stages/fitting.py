@@ -21,13 +21,15 @@ class FitConfig:
     min_x: float = -30.0          # m, points farther behind the ego are not fitted
     iterations: int = 100         # RANSAC hypotheses per side
     max_distance: float = 0.1     # m, |y - f(x)| of an inlier
-    min_inliers: int = 30         # points, fewer inliers: no fit
-    min_extent: float = 4.0       # m, inliers must span at least this much in x
-    max_reach_gap: float = 15.0   # m, some inlier lies within this |x| of the ego (a quadratic from
+    min_inliers: int = 10         # points, fewer inliers: no fit
+    min_weight: float = 3.0       # the inliers' weights sum to at least this (with weights per crossing: crossings)
+    min_extent: float = 2.0       # m, inliers must span at least this much in x
+    max_reach_gap: float = 30.0   # m, some inlier lies within this |x| of the ego (a quadratic from
                                   # points far behind or ahead only extrapolates badly to the ego)
-    max_behind: float = 5.0       # m, the inliers reach at least to x = -max_behind: a curb seen only
+    max_behind: float = 30.0       # m, the inliers reach at least to x = -max_behind: a curb seen only
                                   # behind (often a corner's) says little about the road ahead
     curvature_std: float = 0.0005  # 1/m, prior std of a in the final refit (0: off)
+    slope_std: float = 0.05        # 1, prior std of b (the curb's angle to the heading) in the final refit (0: off)
     max_curvature: float = 0.03   # 1/m, |a| above this (radius < ~17 m) is implausible
     max_slope: float = 0.35       # 1, |b| above this (19 deg to the heading) is not the ego road
     max_points: int = 1000        # points scored per hypothesis; more are subsampled (seeded)
@@ -105,23 +107,49 @@ def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None 
             return none
         best = _refit(x[inl], y[inl], w[inl], cfg)
         inl = np.abs(np.polyval(best, x) - y) <= cfg.max_distance
-    ok = inl.sum() >= cfg.min_inliers and np.ptp(x[inl]) >= cfg.min_extent
+    ok = inl.sum() >= cfg.min_inliers and np.ptp(x[inl]) >= cfg.min_extent and w[inl].sum() >= cfg.min_weight
     ok = ok and np.abs(x[inl]).min() <= cfg.max_reach_gap and x[inl].max() >= -cfg.max_behind
     ok = ok and abs(best[0]) <= cfg.max_curvature and abs(best[1]) <= cfg.max_slope
     return (best, inl) if ok else none
 
 
-def _refit(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:
-    """Weighted least squares y = a x^2 + b x + c with a zero-mean prior on a (std curvature_std).
-
-    Inliers that cover only a short stretch far behind or ahead pin a poorly; the prior keeps
-    such a fit from bending away when it is extrapolated to the ego (the data outweigh it when
-    they span the ego's surroundings).
-    """
+def _design(x: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:
+    """(n + k, 3) weighted design rows of y = a x^2 + b x + c, then one row per active prior."""
     sw = np.sqrt(w) / (0.5 * cfg.max_distance)                  # (n,) 1/m, inlier residual scale
     A = np.stack([x * x, x, np.ones_like(x)], axis=1) * sw[:, None]   # (n, 3)
-    rhs = y * sw
-    if cfg.curvature_std > 0:
-        A = np.vstack([A, [1.0 / cfg.curvature_std, 0.0, 0.0]])
-        rhs = np.append(rhs, 0.0)
+    for k, std in ((0, cfg.curvature_std), (1, cfg.slope_std)):
+        if std > 0:
+            row = np.zeros(3)
+            row[k] = 1.0 / std
+            A = np.vstack([A, row])
+    return A
+
+
+def fit_covariance(xy: np.ndarray, inliers: np.ndarray, cfg: FitConfig, weights: np.ndarray | None = None) -> np.ndarray:
+    """(3, 3) covariance of a fit's (a, b, c) from its inliers (the refit's normal equations).
+
+    Each inlier's residual std is taken as 0.5 max_distance / sqrt(weight), the scale the refit
+    uses; the priors enter as in `_refit`. A fit from a short stretch, or one only behind the
+    ego, comes out with a large b (and a) variance, so its lateral std grows fast away from its
+    support: what the tracker should trust ahead. NaN (3, 3) without inliers.
+    """
+    if not inliers.any():
+        return np.full((3, 3), np.nan)
+    w = np.ones(xy.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
+    A = _design(xy[inliers, 0].astype(np.float64), w[inliers], cfg)
+    return np.linalg.pinv(A.T @ A)
+
+
+def _refit(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:
+    """Weighted least squares y = a x^2 + b x + c with zero-mean priors on a and b.
+
+    Inliers that cover only a short stretch far behind or ahead pin a (and b) poorly; the priors
+    (std curvature_std, slope_std) keep such a fit from bending away when it is extrapolated to
+    the ego (the data outweigh them when they span the ego's surroundings).
+    """
+    # Zero-mean Gaussian priors: rows a / std_a = 0 and b / std_b = 0 (a short stretch, or one
+    # only behind the ego, pins a and b poorly; the data outweigh the priors when they span more).
+    A = _design(x, w, cfg)
+    rhs = np.zeros(A.shape[0])
+    rhs[:x.size] = y * np.sqrt(w) / (0.5 * cfg.max_distance)
     return np.linalg.lstsq(A, rhs, rcond=None)[0]

@@ -35,12 +35,38 @@ class TrackConfig:
     max_coast: int = 10                          # ...or, while this frame's candidates still lie on the
                                                  # predicted curve (`support`), this many (a curb glimpsed
                                                  # between parked cars keeps its track)
+    confidence_m: float = 0.15                   # m, the side confidence is the chance of being within this
     pause_after: int = 3                         # frames in a row with more roads ahead than behind: pause
     resume_after: int = 2                        # frames in a row without: resume
 
     def check(self) -> None:
         require(self.dt > 0 and len(self.meas_std) == 3 and len(self.accel_std) == 3, "tracking",
                 "dt > 0 s; meas_std, accel_std, init_std have 3 entries (a, b, c)")
+
+
+def moved_curve(coef: np.ndarray, T: np.ndarray, gate_x: float) -> np.ndarray:
+    """(3,) (a, b, c) of the curve y = a x^2 + b x + c after the (4, 4) rigid motion T, refitted
+    over x = -gate_x .. 1.5 gate_x of the previous frame."""
+    xs = np.linspace(-gate_x, 1.5 * gate_x, 9)                                   # (9,) m, previous frame
+    pts = np.stack([xs, np.polyval(coef, xs), np.zeros_like(xs)], axis=1)
+    moved = pts @ T[:3, :3].T + T[:3, 3]                                          # (9, 3) m, current frame
+    return np.polyfit(moved[:, 0], moved[:, 1], 2)
+
+
+def lateral_std(coef_cov: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(X,) m, the std of y = a x^2 + b x + c at x from the (3, 3) covariance of (a, b, c)."""
+    v = np.stack([x * x, x, np.ones_like(x)], axis=1)                             # (X, 3)
+    return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", v, coef_cov, v), 0.0))
+
+
+def confidence(coef_cov: np.ndarray, tol: float, x: np.ndarray) -> float:
+    """In [0, 1]: the chance the curve lies within +-tol m of its estimate, at the least certain of
+    the x (Gaussian, from the (3, 3) covariance); 0 when the covariance is NaN (not tracked)."""
+    if not np.isfinite(coef_cov).all():
+        return 0.0
+    from math import erf, sqrt
+    sd = float(lateral_std(coef_cov, x).max())
+    return erf(tol / (sqrt(2.0) * sd)) if sd > 0 else 1.0
 
 
 class SideTrack:
@@ -52,7 +78,7 @@ class SideTrack:
         self.misses = 0        # frames in a row without a fit
         self.unsupported = 0   # of those, in a row without candidates on the predicted curve
 
-    def _new_filter(self, z: np.ndarray) -> KalmanFilter:
+    def _new_filter(self, z: np.ndarray, fit_cov: np.ndarray | None = None) -> KalmanFilter:
         cfg = self.cfg
         kf = KalmanFilter(dim_x=6, dim_z=3)
         kf.F = np.eye(6)
@@ -64,6 +90,8 @@ class SideTrack:
         kf.Q = np.block([[np.diag(q) * dt ** 3 / 3, np.diag(q) * dt ** 2 / 2],
                          [np.diag(q) * dt ** 2 / 2, np.diag(q) * dt]])
         kf.P = np.diag(np.concatenate([np.square(cfg.init_std), q]))
+        if fit_cov is not None and np.isfinite(fit_cov).all():
+            kf.P[:3, :3] += fit_cov             # a first fit from a short stretch starts uncertain
         kf.x = np.concatenate([z, np.zeros(3)]).reshape(6, 1)   # column vector, filterpy's shape
         return kf
 
@@ -82,27 +110,50 @@ class SideTrack:
         centimetres at 20 m per frame, which the constant-velocity model cannot follow."""
         if self.kf is None:
             return
-        xs = np.linspace(-self.cfg.gate_x, 1.5 * self.cfg.gate_x, 9)             # (9,) m, previous frame
-        pts = np.stack([xs, np.polyval(self.kf.x[:3, 0], xs), np.zeros_like(xs)], axis=1)
-        moved = pts @ T[:3, :3].T + T[:3, 3]                                      # (9, 3) m, current frame
-        self.kf.x[:3, 0] = np.polyfit(moved[:, 0], moved[:, 1], 2)
+        coef = self.kf.x[:3, 0].copy()
+        new = moved_curve(coef, T, self.cfg.gate_x)
+        # The covariance goes through the same map (its Jacobian, by central differences): a
+        # turn rotates the uncertainty of the slope into the offset ahead.
+        J = np.zeros((3, 3))
+        for k, h in enumerate((1e-5, 1e-4, 1e-3)):
+            d = np.zeros(3)
+            d[k] = h
+            J[:, k] = (moved_curve(coef + d, T, self.cfg.gate_x) - moved_curve(coef - d, T, self.cfg.gate_x)) / (2 * h)
+        self.kf.x[:3, 0] = new
+        G = np.eye(6)
+        G[:3, :3] = J
+        self.kf.P = G @ self.kf.P @ G.T
 
-    def step(self, fit: np.ndarray, supported: bool = False) -> np.ndarray:
+    def step(self, fit: np.ndarray, supported: bool = False, fit_cov: np.ndarray | None = None,
+             span: np.ndarray | None = None) -> np.ndarray:
         """Advance one frame; returns the tracked (a, b, c), NaN when the side is not tracked.
 
         supported: without a fit, this frame still has curb candidates on the predicted curve, too
         few for a fit of their own; the side then coasts up to max_coast frames instead of max_misses.
+        fit_cov: optional (3, 3) covariance of the fit (`fitting.fit_covariance`), added to the
+            measurement noise: a fit from a short stretch or from behind the ego pins its slope
+            poorly, and the track's covariance (and confidence) ahead then says so.
+        span: optional (2,) m, the fit's support (x range); the gate compares fit and prediction
+            there (a fit from behind is not judged by its extrapolation ahead), else over 0..gate_x.
         """
         have = bool(np.isfinite(fit).all())
+        R = None
+        if have and fit_cov is not None and np.isfinite(fit_cov).all():
+            R = np.diag(np.square(self.cfg.meas_std)) + fit_cov
         if self.kf is None:
             if not have:
                 return NOT_TRACKING.copy()
-            self.kf, self.misses, self.unsupported = self._new_filter(np.asarray(fit, float)), 0, 0
+            self.kf, self.misses, self.unsupported = self._new_filter(np.asarray(fit, float), fit_cov), 0, 0
             return np.asarray(fit, float).copy()
         self.kf.predict()
-        xs = np.linspace(0.0, self.cfg.gate_x, 5)                 # (5,) m ahead
+        lo, hi = (0.0, self.cfg.gate_x)
+        if span is not None and np.isfinite(span).all():
+            lo, hi = max(float(span[0]), -self.cfg.gate_x), min(float(span[1]), self.cfg.gate_x)
+            if hi < lo:
+                lo, hi = float(span[0]), float(span[1])
+        xs = np.linspace(lo, hi, 5)                               # (5,) m where the fit has data
         if have and np.abs(np.polyval(fit, xs) - np.polyval(self.kf.x[:3, 0], xs)).max() <= self.cfg.gate_m:
-            self.kf.update(np.asarray(fit, float).reshape(3, 1))  # filterpy 2.0 wants (dim_z, 1)
+            self.kf.update(np.asarray(fit, float).reshape(3, 1), R=R)   # filterpy 2.0 wants (dim_z, 1)
             self.misses = self.unsupported = 0
         else:
             self.misses += 1
@@ -113,7 +164,7 @@ class SideTrack:
                 log.info("curb track lost after %d frames without a matching fit", self.misses)
                 self.reset()
                 if have:  # the fits that outvoted the track start the new one
-                    self.kf = self._new_filter(np.asarray(fit, float))
+                    self.kf = self._new_filter(np.asarray(fit, float), fit_cov)
                     return np.asarray(fit, float).copy()
                 return NOT_TRACKING.copy()
         return self.kf.x[:3, 0].copy()
@@ -140,10 +191,11 @@ class CurbTracker:
         self.streak = 0
 
     def step(self, left_fit: np.ndarray, right_fit: np.ndarray, n_ahead: int, n_behind: int,
-             supported: tuple[bool, bool] = (False, False)) -> tuple[np.ndarray, np.ndarray, str]:
+             supported: tuple[bool, bool] = (False, False), fit_cov: tuple = (None, None),
+             span: tuple = (None, None)) -> tuple[np.ndarray, np.ndarray, str]:
         """Returns tracked left (3,), right (3,) and the state: idle, tracking or paused.
 
-        supported: per side (left, right), see `SideTrack.step`."""
+        supported, fit_cov, span: per side (left, right), see `SideTrack.step`."""
         # Hysteresis: one flickering frame of the beam model neither pauses nor resumes.
         crossing = n_ahead > n_behind
         self.streak = self.streak + 1 if crossing != (self.state == PAUSED) else 0
@@ -157,6 +209,7 @@ class CurbTracker:
             self.state, self.streak = IDLE, 0
         if self.state == PAUSED:
             return NOT_TRACKING.copy(), NOT_TRACKING.copy(), self.state
-        lt, rt = self.left.step(left_fit, supported[0]), self.right.step(right_fit, supported[1])
+        lt = self.left.step(left_fit, supported[0], fit_cov[0], span[0])
+        rt = self.right.step(right_fit, supported[1], fit_cov[1], span[1])
         self.state = TRACKING if np.isfinite(lt).all() or np.isfinite(rt).all() else IDLE
         return lt, rt, self.state

@@ -14,8 +14,15 @@ import numpy as np
 from ..detector import CurbResult  # the per-frame output it draws
 from ..scan import Scan
 
-CURVE_X = np.linspace(0.0, 20.0, 21)     # (21,) m ahead of the sensor where fits are drawn (the
-                                        # 0-20 m the fits are judged on)
+CURVE_X = np.linspace(0.0, 20.0, 21)     # (21,) m ahead of the sensor where tracked curves are drawn
+
+
+def fit_x(support: np.ndarray) -> np.ndarray:
+    """(X,) m, x where a fit is drawn: over its support (2,) x range, where it has data; CURVE_X
+    when the support is unknown (NaN)."""
+    if not np.isfinite(support).all():
+        return CURVE_X
+    return np.linspace(float(support[0]), float(support[1]), 41)
 
 
 def to_world(pose: np.ndarray, xyz: np.ndarray) -> np.ndarray:
@@ -57,6 +64,8 @@ class SequenceMap:
         self.truth: list[np.ndarray] = []                # (T_i, 2) m world XY, curb truth
         self.path: list[np.ndarray] = []                 # (3,) m world, sensor positions
         self.curves: dict[str, list[np.ndarray]] = {k: [] for k in ("left", "right", "left_tracked", "right_tracked")}
+        self.segments: list[np.ndarray] = []             # (K, 2) m world XY, extra curb segments (all frames)
+        self.segment_frames = 0                          # frames with at least one
 
     def add(self, scan: Scan, result: CurbResult, truth: np.ndarray | None = None) -> None:
         """Add one frame: its detected curb cells, fits and tracks, and (optionally) (H, W) bool truth."""
@@ -69,15 +78,23 @@ class SequenceMap:
         if truth is not None:
             self.truth.append(to_world(pose, scan.xyz[truth & scan.valid].astype(np.float64))[:, :2])
         self.path.append(pose[:3, 3].copy())
-        for k in self.curves:
+        for k in ("left", "right"):
+            # A fit is drawn where it has data (its support); the tracked curves over 0-20 m ahead.
+            self.curves[k].append(to_world(pose, curve_points(getattr(result, k), fit_x(getattr(result, f"{k}_support"))))[:, :2])
+        for k in ("left_tracked", "right_tracked"):
             self.curves[k].append(to_world(pose, curve_points(getattr(result, k)))[:, :2])
+        segs = getattr(result, "segments", [])
+        for seg in segs:
+            self.segments.append(to_world(pose, np.column_stack([seg, np.zeros(len(seg))]))[:, :2])
+        self.segment_frames += bool(len(segs))
         self.frames += 1
 
     def counts(self) -> dict[str, int]:
         """Frames with a fit / a track per side, and curb and truth points collected."""
         out = {k: sum(len(c) > 0 for c in v) for k, v in self.curves.items()}
         out.update(frames=self.frames, curb_points=int(sum(len(c) for c in self.curb)),
-                   truth_points=int(sum(len(t) for t in self.truth)))
+                   truth_points=int(sum(len(t) for t in self.truth)), segment_frames=self.segment_frames,
+                   segments=len(self.segments))
         return out
 
     def save(self, path: str | Path, title: str = "") -> None:
@@ -107,6 +124,9 @@ class SequenceMap:
                         label=f"{label} ({n} frames)" if i == 0 else None)
             if n == 0:
                 ax.plot([], [], color=colour, label=f"{label} (no frame)")
+        for i, seg in enumerate(self.segments):
+            ax.plot(seg[:, 0], seg[:, 1], color="deepskyblue", lw=1.4, alpha=0.8,
+                    label=f"other curb segments ({self.segment_frames} frames)" if i == 0 else None)
         if self.path:
             p = np.array(self.path)
             ax.plot(p[:, 0], p[:, 1], color="white", lw=1.0, label="sensor path")

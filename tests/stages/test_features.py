@@ -8,7 +8,7 @@ from synthetic_scan import make_scan
 def _run(scan, cfg=FeatureConfig(), score=None):
     roi = roi_mask(scan.xyz, scan.valid, RoiConfig())
     on, _ = split_on_off(scan.labels, roi)
-    return curb_features(scan.xyz, on, cfg, score)
+    return curb_features(scan.xyz, on, cfg, score)[:2]
 
 
 def test_candidates_lie_on_the_curbs():
@@ -95,13 +95,13 @@ def test_feet_lie_on_the_curb_bottom_edge():
     assert np.median(p[:, 2]) < -1.8 + 0.03             # road level, not the sidewalk top
 
 
-def _line(z_of_y, y=None):
-    """One column-like line of points at x = 10 m crossing y (m), and its line_candidates."""
+def _line(z_of_y, y=None, cfg=FeatureConfig()):
+    """One column-like line of points at x = 10 m crossing y (m), and its curb and fit masks."""
     from curbnet.stages.features import line_candidates
     y = np.arange(2.0, 9.0, 0.05) if y is None else y
     p = np.column_stack([np.full(y.size, 10.0), y, z_of_y(y)])
     zero = np.zeros(y.size, np.int64)
-    return p, line_candidates(p, zero, zero, 1856, False, FeatureConfig())
+    return p, line_candidates(p, zero, zero, 1856, False, cfg).masks(y.size)
 
 
 def test_a_step_down_away_from_the_road_is_no_foot():
@@ -112,9 +112,9 @@ def test_a_step_down_away_from_the_road_is_no_foot():
 
 
 def test_a_smeared_face_is_a_step_but_a_steady_slope_is_not():
-    # A ring meeting a curb at a shallow angle climbs 0.15 m over 0.8 m of arc; the common-slope
-    # model alone absorbs it, the ramp test (flat beyond both ends) finds it. Range noise (1 cm,
-    # seeded) as on a real ring.
+    # A ring meeting a curb at a shallow angle climbs 0.15 m over 0.8 m of arc; the road-line step
+    # (the far side above the road side's own line) finds it, and the foot is the face's bottom.
+    # Range noise (1 cm, seeded) as on a real ring.
     noise = np.random.default_rng(0).normal(0, 0.01, 140)
     ramp = lambda y: np.clip((y - 4.5) / 0.8, 0, 1) * 0.15 + noise      # noqa: E731
     cfg = FeatureConfig()
@@ -123,22 +123,73 @@ def test_a_smeared_face_is_a_step_but_a_steady_slope_is_not():
     assert np.all((p[fit, 1] > 4.2) & (p[fit, 1] < 4.8))              # the foot end of the ramp
     _, (curb, _) = _line(lambda y: 0.06 * y + noise)                 # a 6 % slope the whole way
     assert not curb.any()
-    import dataclasses
-    no_ramp = dataclasses.replace(cfg, ramp_flat_ratio=0.0)
-    from curbnet.stages.features import line_candidates
-    zero = np.zeros(p.shape[0], np.int64)
-    assert not line_candidates(p, zero, zero, 1856, False, no_ramp)[0].any()
 
 
-def test_vertical_continuity_by_distance():
-    from curbnet.stages.features import vertical_continuity_xy
-    xyz = np.zeros((3, 100, 3), np.float32)
-    xyz[..., 0] = np.arange(100)[None, :] * 0.1                   # x = 0.1 m per column
-    cand = np.zeros((3, 100), bool)
-    cand[0, 10] = cand[1, 30] = True                             # 20 columns but 2 m apart: kept
-    cand[2, 90] = True                                           # 6 m from the others: dropped
-    out = vertical_continuity_xy(cand, xyz, 2.5)
-    assert out[0, 10] and out[1, 30] and not out[2, 90]
+def test_a_low_curb_beside_a_road_falling_to_the_gutter():
+    # Real streets: a 6 cm curb at the end of a road that falls 5 cm per metre towards it. The
+    # road-line step reads the full 6 cm plus the fall the road would have continued; the foot is
+    # the gutter (the bottom of the face), not a point inside the road.
+    noise = np.random.default_rng(1).normal(0, 0.003, 140)
+    gutter = lambda y: np.where(y < 5.0, -0.05 * (y - 5.0), 0.06 + 0.01 * (y - 5.0)) + noise   # noqa: E731
+    p, (curb, fit) = _line(gutter)
+    assert curb.any() and fit.any()
+    assert np.all(np.abs(p[fit, 1] - 5.0) < 0.15), np.round(p[fit, 1], 2)
+    # The old lowest-point foot search would have picked the gutter too, but on a road falling
+    # towards the curb it lands inside the road when the face is smeared over 0.6 m:
+    smeared = lambda y: np.where(y < 5.0, -0.05 * (y - 5.0), np.minimum(0.1 * (y - 5.0), 0.06)) + noise   # noqa: E731
+    p, (_, fit) = _line(smeared)
+    assert fit.any() and np.median(p[fit, 1]) > 4.85
+
+
+def test_the_lower_limit_follows_the_lines_noise():
+    # A 4 cm step passes on a smooth line (0.3 cm noise), not on a rough one (2 cm): the limit is
+    # step_t standard errors of the line's own measured noise, at least height_min.
+    cfg = FeatureConfig(height_min=0.02, height_min_per_m=0.0)
+    step = lambda y, n: np.where(y < 5.0, 0.0, 0.04) + n               # noqa: E731
+    y = np.arange(2.0, 9.0, 0.05)
+    smooth = np.random.default_rng(2).normal(0, 0.003, y.size)
+    rough = np.random.default_rng(2).normal(0, 0.02, y.size)
+    assert _line(lambda y: step(y, smooth), y, cfg)[1][1].any()
+    assert not _line(lambda y: step(y, rough), y, cfg)[1][0].any()
+    from curbnet.stages.features.road_line import line_noise
+    resid = np.concatenate([np.full(50, 0.002), np.full(5, 0.05), np.full(40, 0.01)])   # two lines, a few outliers
+    line = np.concatenate([np.zeros(55, np.int64), np.ones(40, np.int64)])
+    assert np.allclose(line_noise(resid, line, 3), [0.0025, 0.0105, 0.0055], atol=1e-9)   # median; empty line: median of lines
+
+
+def test_a_road_turning_uphill_is_no_curb():
+    # The grade rising from 3 % to 15 % reads as a step above the road line, but it keeps
+    # climbing beyond the raised side window: no curb (road_line.levels_off).
+    y = np.arange(2.0, 12.0, 0.3)                                     # a sparse column
+    hill = lambda y: 0.03 * y + 0.12 * np.maximum(y - 6.0, 0)          # noqa: E731
+    _, (curb, _) = _line(hill, y)
+    assert not curb.any()
+    off = FeatureConfig(level_ratio=0.0)
+    assert _line(hill, y, off)[1][0].any()                            # without the test it would be
+
+
+def test_a_foot_across_a_ring_gap_is_not_fitted():
+    # A sparse line jumps from the road straight onto the sidewalk top 0.8 m further: the curb
+    # lies somewhere in the gap, so the crossing is a curb candidate but gives no fit points.
+    y = np.array([3.0, 3.6, 4.2, 4.8, 5.4, 6.2, 7.0, 7.6, 8.2, 8.8])
+    p, (curb, fit) = _line(lambda y: np.where(y < 5.8, 0.0, 0.15), y)
+    assert curb.any() and not fit.any()
+
+
+def test_line_agreement_keeps_lines_and_drops_heaps_and_loners():
+    from curbnet.stages.features import line_agreement
+    cfg = FeatureConfig()
+    x = np.arange(0.0, 6.0, 0.5)
+    curb = np.column_stack([x, 5.0 + np.random.default_rng(3).normal(0, 0.03, x.size)])   # 12 rings cross a curb
+    heap = np.random.default_rng(4).normal([10.0, -3.0], 0.4, (8, 2))                    # noise steps in a heap
+    alone = np.array([[20.0, 0.0]])
+    xy = np.concatenate([curb, heap, alone])
+    line = np.arange(len(xy))                                                            # each on its own ring
+    keep = line_agreement(xy, line, cfg)
+    assert keep[:12].all() and not keep[12:].any()
+    same = np.zeros(len(xy), np.int64)                   # all on one line: no other line agrees
+    assert not line_agreement(xy, same, cfg).any()
+    assert line_agreement(xy, same, FeatureConfig(agree_m=0.0)).all()
 
 
 def _scan_lines(scan):
@@ -165,40 +216,14 @@ def test_subset_fast_paths_agree_with_whole_line_computation(monkeypatch):
     scan = make_scan(noise=0.01, cars=cars, curvature=0.004)
     cfg = FeatureConfig()
     for p, line, col, ring in _scan_lines(scan):
-        ref = line_candidates(p, line, col, 1856, ring, cfg)
+        cfg_all = FeatureConfig(eval_spacing_m=0.0)           # every entry evaluated (no thinning)
+        ref = line_candidates(p, line, col, 1856, ring, cfg_all).masks(len(p))
         assert ref[0].any()
         for dense in (-1.0, 2.0):     # every subset whole / every subset as indices
             monkeypatch.setattr(line_windows, "DENSE", dense)
-            got = line_candidates(p, line, col, 1856, ring, cfg)
+            got = line_candidates(p, line, col, 1856, ring, cfg_all).masks(len(p))
             assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
         monkeypatch.undo()
-
-
-def test_ramp_step_matches_the_whole_array_test_and_floor_only_drops_steps_below_it():
-    from curbnet.stages.features.height_step import ramp_step
-    from curbnet.stages.features.line_windows import SideWindows, WindowEdges, prefix_sums
-    from curbnet.stages.features.ring_continuity import line_arc
-    cfg = FeatureConfig()
-    p, line, col, ring = _scan_lines(make_scan(noise=0.01))[0]
-    p[:, 2] += 0.06 * np.sin(1.3 * p[:, 0]) + 0.05 * np.cos(0.9 * p[:, 1])   # bumps: windows that are not flat
-    s = line_arc(p, line, col, 1856, ring, cfg)[2]
-    edges = WindowEdges(s)
-    cz = prefix_sums(p[:, 2])
-
-    def mean(lo, hi):           # every entry's window [s + lo, s + hi)
-        i0, i1 = edges.at(lo), edges.at(hi)
-        return (cz[i1] - cz[i0]) / np.maximum(i1 - i0, 1), i1 - i0 >= cfg.min_side_points
-    want = np.zeros(s.size)     # the ramp test on every entry, every window at once
-    for k in cfg.ramp_scales:
-        far, near = cfg.side_far * k, cfg.side_near
-        (b, okb), (a, oka), (ob, okob), (oa, okoa) = mean(-far, -near), mean(near, far), mean(-2 * far, -far), mean(far, 2 * far)
-        step = np.abs(a - b)
-        flat = (np.abs(ob - b) <= cfg.ramp_flat_ratio * step) & (np.abs(oa - a) <= cfg.ramp_flat_ratio * step)
-        want = np.maximum(want, np.where(okb & oka & okob & okoa & flat, step, 0.0))
-    w = SideWindows.build(edges, cz, cfg)
-    assert (want >= cfg.height_min).sum() > 10
-    assert np.array_equal(ramp_step(cz, edges, w, cfg, -np.inf), want)
-    assert np.array_equal(ramp_step(cz, edges, w, cfg, cfg.height_min), np.where(want >= cfg.height_min, want, 0.0))
 
 
 def test_window_edges_are_searchsorted_for_all_and_subsets():
@@ -214,8 +239,7 @@ def test_window_edges_are_searchsorted_for_all_and_subsets():
         assert np.array_equal(WindowEdges(s).restrict(sub).at(d), e.at(d)[sub])
 
 
-def test_step_jumps_and_mark_ranges_match_whole_array_forms():
-    from curbnet.stages.features.line_windows import mark_ranges
+def test_step_jumps_match_the_whole_array_form():
     from curbnet.stages.features.ring_continuity import step_jumps
     cfg = FeatureConfig()
     rng = np.random.default_rng(2)
@@ -227,9 +251,3 @@ def test_step_jumps_and_mark_ranges_match_whole_array_forms():
     length = np.bincount(run[brk], dxy[brk], run[-1] + 1)
     ok = (np.abs(net) >= cfg.step_min) & (np.abs(net) <= cfg.step_max) & (length <= cfg.jump_max)
     assert np.array_equal(step_jumps(brk, dxy, dz, cfg), brk & ok[np.maximum(run, 0)])
-    lo = rng.integers(0, 480, 30)
-    hi = lo + rng.integers(0, 20, 30)
-    mark = np.zeros(501, np.int64)
-    np.add.at(mark, lo, 1)
-    np.add.at(mark, hi, -1)
-    assert np.array_equal(mark_ranges(500, lo, hi), np.cumsum(mark[:-1]) > 0)

@@ -29,23 +29,48 @@ def test_deterministic_and_weighted():
 
 
 def test_rejects_too_few_and_implausible():
-    xy, _ = _points(n=10, outliers=0)
+    xy, _ = _points(n=8, outliers=0)                  # below min_inliers (10)
     coef, inl = ransac_quadratic(xy, FitConfig())
     assert np.isnan(coef).all() and not inl.any()
     tight = _points(a=0.2, c=0.0, outliers=0)[0]      # radius ~2.5 m: not a road curb
     coef, _ = ransac_quadratic(tight, FitConfig())
     assert np.isnan(coef).all()
-    short = np.column_stack([np.linspace(0, 2, 100), np.full(100, 5.0)])   # 2 m long only
+    short = np.column_stack([np.linspace(0, 1.5, 100), np.full(100, 5.0)])   # 1.5 m long only
     assert np.isnan(ransac_quadratic(short, FitConfig())[0]).all()
+    light = _points(n=60, outliers=0)[0]
+    assert np.isnan(ransac_quadratic(light, FitConfig(min_weight=3.0), np.full(60, 0.01))[0]).all()   # 0.6 crossings
     assert np.isnan(ransac_quadratic(np.zeros((0, 2)), FitConfig())[0]).all()
 
 
-def test_rejects_fits_seen_only_far_behind():
-    # A curb seen only 12-26 m behind (often a corner's) says little about the road ahead.
-    x = np.linspace(-26, -12, 200)
-    xy = np.column_stack([x, 5.0 + 0.001 * x ** 2])
-    assert np.isnan(ransac_quadratic(xy, FitConfig())[0]).all()
-    assert np.isfinite(ransac_quadratic(xy, FitConfig(max_behind=30.0, max_reach_gap=30.0))[0]).all()
+def test_a_curb_seen_only_behind_gives_a_fit_whose_covariance_says_so():
+    # Real streets show curbs 13-28 m behind the car only: the fit is made (the baselines' gates,
+    # max_behind = 5 m, refuse it), and its covariance makes the extrapolation ahead uncertain.
+    from curbnet.stages.fitting import fit_covariance
+    from curbnet.stages.tracking import lateral_std
+    from curbnet.baselines.common import baseline_fit
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-26, -13, 60)
+    xy = np.column_stack([x, 5.0 + 0.01 * x + rng.normal(0, 0.03, x.size)])
+    coef, inl = ransac_quadratic(xy, FitConfig())
+    assert np.isfinite(coef).all() and inl.mean() > 0.9
+    assert np.abs(np.polyval(coef, x) - (5.0 + 0.01 * x)).max() < 0.1
+    assert np.isnan(ransac_quadratic(xy, baseline_fit())[0]).all()
+    cov = fit_covariance(xy, inl, FitConfig())
+    sd = lateral_std(cov, np.array([-20.0, 0.0, 20.0]))       # m, on the support, at the ego, ahead
+    assert sd[0] < sd[1] < sd[2] and sd[0] < 0.05
+    xl = rng.uniform(-25, 25, 60)                               # the same number of points around the ego
+    long = np.column_stack([xl, 5.0 + rng.normal(0, 0.03, xl.size)])
+    c2, i2 = ransac_quadratic(long, FitConfig())
+    assert lateral_std(fit_covariance(long, i2, FitConfig()), np.array([20.0]))[0] < sd[2]
+
+
+def test_slope_prior_bounds_a_short_stretchs_angle():
+    rng = np.random.default_rng(6)
+    x = rng.uniform(14, 17, 40)                                 # 3 m, 15 m ahead, tilted by noise
+    xy = np.column_stack([x, 5.0 + 0.2 * (x - 15.5) + rng.normal(0, 0.02, x.size)])
+    free, _ = ransac_quadratic(xy, FitConfig(slope_std=0.0, curvature_std=0.0005))
+    prior, _ = ransac_quadratic(xy, FitConfig(slope_std=0.02, curvature_std=0.0005))
+    assert abs(prior[1]) < abs(free[1])
 
 
 def test_curvature_prior_keeps_a_short_far_stretch_straight():

@@ -67,3 +67,43 @@ def test_move_carries_the_curve_into_the_new_frame():
     R[:2, :2] = [[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]]   # previous -> current
     t.move(R)
     assert abs(t.kf.x[1, 0] - np.tan(np.arctan(0.1) - yaw)) < 1e-3
+
+
+def test_move_carries_the_covariance_a_turn_swings_slope_uncertainty_into_the_offset():
+    from curbnet.stages.tracking import lateral_std
+    t = SideTrack(TrackConfig())
+    t.step(np.array([0.0, 0.0, 3.0]))
+    t.kf.P[:3, :3] = np.diag([1e-8, 1e-2, 1e-4])         # slope uncertain, offset known
+    before = lateral_std(t.covariance(), np.array([0.0]))[0]
+    T = np.eye(4)
+    T[0, 3] = -10.0                                       # the ego drove 10 m forward
+    t.move(T)
+    after = lateral_std(t.covariance(), np.array([0.0]))[0]
+    assert after > 5 * before                             # 10 m of lever arm on a 0.1 slope std
+    assert np.allclose(t.covariance(), t.covariance().T)
+
+
+def test_confidence_from_the_covariance():
+    from curbnet.stages.tracking import confidence
+    xs = np.linspace(0, 20, 5)
+    assert confidence(np.full((3, 3), np.nan), 0.15, xs) == 0.0
+    tight = confidence(np.diag([1e-10, 1e-8, 1e-4]), 0.15, xs)       # 1 cm lateral std
+    loose = confidence(np.diag([1e-6, 1e-3, 1e-2]), 0.15, xs)        # ~0.7 m at 20 m
+    assert tight > 0.99 and loose < 0.3
+
+
+def test_a_fit_from_behind_is_gated_on_its_support_and_weighs_by_its_covariance():
+    # The track's curve and a fit seen only 15-25 m behind agree there but not 20 m ahead (the
+    # fit's slope is poorly known): gated on its support it updates the track, and its large
+    # covariance keeps the track's slope where it was.
+    t = SideTrack(TrackConfig())
+    t.step(np.array([0.0, 0.0, 5.0]))
+    fit = np.array([0.0, 0.04, 5.8])                     # y = 5 at x = -20, 5.8 at x = 0, 6.6 at 20
+    cov = np.diag([1e-8, 1e-3, 0.4])                     # slope and offset ahead poorly pinned
+    out = t.step(fit, fit_cov=cov, span=np.array([-25.0, -15.0]))
+    assert t.misses == 0                                 # accepted: it agrees where it has data
+    assert abs(out[1]) < 0.02 and abs(np.polyval(out, 0.0) - 5.0) < 0.2
+    t2 = SideTrack(TrackConfig())
+    t2.step(np.array([0.0, 0.0, 5.0]))
+    t2.step(fit)                                         # judged ahead (no span): gated out
+    assert t2.misses == 1

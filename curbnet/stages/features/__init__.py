@@ -1,23 +1,39 @@
-"""Stage 4: curb feature points from on-road cells, along the rings (and across them).
+"""Stage 4: curb feature points from on-road cells, along the rings and across them.
 
 The on-road cells of the road rows, taken row by row, give each ring's points in azimuth order
 with off-road cells skipped; taken column by column they give the points across the rings, where
 a curb beside the ego (which the rings run parallel to) is crossed. Each line goes through the
-height-step test (`height_step`: the paper's height difference, deviation and smoothness tests
-on metric windows), whose peaks give the curb band and the curb's foot (`curb_foot`, the points
-the fits use); ring candidates need vertical continuity (`ring_continuity`).
+height-step test (`height_step`: the road-line step of `road_line` on metric windows, the
+paper's deviation and smoothness tests), whose peaks are *crossings* of a curb: their band, their
+foot (`curb_foot`, the points the fits use) and lower face. Crossings from rings and columns
+then need neighbours that agree on a line (`agreement`).
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
+from .agreement import line_agreement
 from .config import FeatureConfig
-from .height_step import line_candidates
-from .ring_continuity import sorted_search, step_jumps, vertical_continuity, vertical_continuity_xy
+from .height_step import LineCrossings, line_candidates
+from .ring_continuity import sorted_search, step_jumps, vertical_continuity
 from ..roi import road_rows
 
-__all__ = ["FeatureConfig", "curb_features", "line_candidates", "sorted_search", "step_jumps",
-           "vertical_continuity", "vertical_continuity_xy"]
+__all__ = ["CurbFeatures", "FeatureConfig", "LineCrossings", "curb_features", "line_agreement", "line_candidates",
+           "sorted_search", "step_jumps", "vertical_continuity"]
+
+
+class CurbFeatures(NamedTuple):
+    """The feature stage's output for one scan."""
+
+    curb: np.ndarray        # (H, W) bool, every candidate curb cell (of crossings that agree on a line)
+    foot: np.ndarray        # (H, W) bool, the points the fits use: feet and lower faces (subset of curb)
+    foot_ring: np.ndarray   # (H, W) bool, those found along rings (dense; a column's lie up to a ring gap off)
+    cross_xy: np.ndarray    # (P, 2) float64 m, sensor frame, the foot of each kept crossing
+    cross_rising: np.ndarray  # (P,) bool, the crossing rises away from the ego (its feet are in `foot`)
+    cross_cells: np.ndarray   # (K,) int64 flat (H*W) cells of the kept crossings...
+    cross_of: np.ndarray      # (K,) int64 ...and the crossing (0..P-1) each belongs to
 
 
 def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
@@ -32,8 +48,8 @@ def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
 
 
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
-                  score: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Curb candidate cells, and their feet (the curb's bottom edge, the points the fits use).
+                  score: np.ndarray | None = None, raised: np.ndarray | None = None) -> CurbFeatures:
+    """Curb candidate cells, their feet (the curb's bottom edge, the points the fits use) and crossings.
 
     Parameters
     ----------
@@ -41,49 +57,65 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     on_road : (H, W) bool, on-road cells inside the ROI
     score : optional (H, W) float in [0, 1], a per-cell curb score that gates candidates and scales
         the tests' lower limits (`limit_scale`)
+    raised : optional (H, W) bool, cells whose class may be a curb's raised side (used with
+        raised_share > 0)
 
     Returns
     -------
-    curb : (H, W) bool, every candidate curb cell
-    foot : (H, W) bool, the points the fits use: each step's foot and lower face (subset of curb)
+    CurbFeatures
     """
     h_all, w = on_road.shape
-    out = np.zeros((h_all, w), dtype=bool)
-    foot = np.zeros((h_all, w), dtype=bool)
     rows = road_rows(on_road)
     sub = on_road[rows]                                         # (h, W) bool, road rows only
     h = sub.shape[0]
+    r0 = rows.start or 0
     sub_xyz = xyz[rows].reshape(-1, 3)                          # (h*W, 3) m, sensor frame
     idx = np.flatnonzero(sub)                                   # (M,) flat cells, ring by ring
     if idx.size < 3:
-        return out, foot
-    img = np.zeros(sub.size, dtype=bool)
-    low = np.zeros(sub.size, dtype=bool)
+        z2, zi = np.zeros((0, 2)), np.zeros(0, np.int64)
+        return CurbFeatures(np.zeros((h_all, w), bool), np.zeros((h_all, w), bool), np.zeros((h_all, w), bool),
+                            z2, np.zeros(0, bool), zi, zi)
     scale = None                                                # (h*W,) limit factor per cell
     if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1):
         scale = limit_scale(np.asarray(score, dtype=np.float64)[rows].reshape(-1), cfg)
+    up = None if raised is None else raised[rows].reshape(-1)    # (h*W,) bool
     ring_of = np.repeat(np.arange(h), sub.sum(axis=1))          # (M,) row of each cell (no int division)
-    ring, ring_low = line_candidates(sub_xyz[idx].astype(np.float64), ring_of, idx - ring_of * w, w, True, cfg,
-                                     None if scale is None else scale[idx])
-    img[idx[ring]] = True
-    low[idx[ring_low]] = True
-    img = img.reshape(h, w)
-    if cfg.vertical_m > 0:
-        img = vertical_continuity_xy(img, xyz[rows], cfg.vertical_m)
-    else:
-        img = vertical_continuity(img, cfg.vertical_cols)
-    low = low.reshape(h, w) & img
+    ring = line_candidates(sub_xyz[idx].astype(np.float64), ring_of, idx - ring_of * w, w, True, cfg,
+                           None if scale is None else scale[idx], None, None if up is None else up[idx])
+    parts = [(ring, idx, ring_of[ring.foot])]                   # (crossings, entry -> sub cell, line of each crossing)
     if cfg.across_rings and h >= 3:
         tidx = np.flatnonzero(sub.T)                            # (M,) flat cells of (W, h), column by column
         col_of = np.repeat(np.arange(w), sub.sum(axis=0))       # (M,) column of each cell
-        cell = (tidx - col_of * h) * w + col_of                 # back to (h, W) flat cells
-        col, col_low = line_candidates(sub_xyz[cell].astype(np.float64), col_of, col_of, w, False, cfg,
-                                       None if scale is None else scale[cell])
-        img.reshape(-1)[cell[col]] = True
-        low.reshape(-1)[cell[col_low]] = True
+        row_of = tidx - col_of * h                              # (M,) row of each cell
+        cell = row_of * w + col_of                              # back to (h, W) flat cells
+        # Columns read the noise of their points' rings: a column holds too few points to measure its own.
+        col = line_candidates(sub_xyz[cell].astype(np.float64), col_of, col_of, w, False, cfg,
+                              None if scale is None else scale[cell], ring.noise[row_of],
+                              None if up is None else up[cell])
+        parts.append((col, cell, h + col_of[col.foot]))
+    # One list of crossings from rings and columns: positions, lines, cells.
+    offset = np.cumsum([0] + [c.peak.size for c, _, _ in parts])
+    foot_cell = np.concatenate([to_cell[c.foot] for c, to_cell, _ in parts])          # (P,) sub cells
+    xy = sub_xyz[foot_cell, :2].astype(np.float64)                                   # (P, 2) m
+    keep = line_agreement(xy, np.concatenate([ln for _, _, ln in parts]), cfg)       # (P,) bool
+    cells = np.concatenate([to_cell[c.entries] for c, to_cell, _ in parts])          # (K,) sub cells
+    of = np.concatenate([c.of_peak + o for (c, _, _), o in zip(parts, offset)])      # (K,) crossing
+    fit = np.concatenate([c.fit for c, _, _ in parts])                               # (K,) bool
+    from_ring = np.arange(cells.size) < ring.entries.size                            # (K,) bool
+    rising = np.concatenate([c.rising for c, _, _ in parts])                         # (P,) bool
     if score is not None:
-        gate = np.asarray(score)[rows] >= cfg.score_min
-        img &= gate
-        low &= gate
-    out[rows], foot[rows] = img, low
-    return out, foot
+        gate = np.asarray(score)[rows].reshape(-1) >= cfg.score_min                  # (h*W,) bool
+        ok = keep[of] & gate[cells]
+    else:
+        ok = keep[of]
+    img = np.zeros(sub.size, dtype=bool)
+    low = np.zeros(sub.size, dtype=bool)
+    low_ring = np.zeros(sub.size, dtype=bool)
+    img[cells[ok]] = True
+    low[cells[ok & fit]] = True
+    low_ring[cells[ok & fit & from_ring]] = True
+    out, foot, foot_ring = (np.zeros((h_all, w), dtype=bool) for _ in range(3))
+    out[rows], foot[rows], foot_ring[rows] = img.reshape(h, w), low.reshape(h, w), low_ring.reshape(h, w)
+    # Kept crossings renumbered 0..P'-1; cells as flat (H*W) cells of the whole scan.
+    new = np.cumsum(keep) - 1
+    return CurbFeatures(out, foot, foot_ring, xy[keep], rising[keep], cells[ok] + r0 * w, new[of[ok]])

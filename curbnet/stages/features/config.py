@@ -17,8 +17,8 @@ class FeatureConfig:
     height_min_from: float = 10.0    # m, ...(far rings are sparse and noisy)
     band_m: float = 0.15             # m, cells within this arc of a height-step peak are curb
     window_m: float = 0.3            # m, half window for smoothness and height deviation
-    smoothness_min: float = 0.0005   # 1, LOAM curvature lower limit (edge points are high)
-    height_std_min: float = 0.01     # m, std of z over +-window_m, lower limit
+    smoothness_min: float = 0.0      # 1, LOAM curvature lower limit (edge points are high)
+    height_std_min: float = 0.0      # m, std of z over +-window_m, lower limit
     continuity_k: float = 2.0        # 1, ring gap < k * r * dtheta * columns apart (Wang 2021: 2)
     continuity_slack: float = 0.05   # m, added to the ring gap limit (range noise)
     column_gap_max: float = 1.5      # m, largest gap between adjacent rings in one column
@@ -26,19 +26,33 @@ class FeatureConfig:
     step_max: float = 0.4            # m
     jump_max: float = 4.0            # m, ...and at most this long is a curb step, not an occlusion
     clean_windows: bool = False      # true: side windows may hold no occlusion gap (fewer false steps at cars)
+    band_at_foot: bool = False       # the band_m band is centred on each crossing's foot (else its peak)
     max_window_points: int = 96      # points, +-window_m windows are cut to this many (near the sensor)
-    vertical_cols: int = 12          # columns, a ring candidate needs one in an adjacent ring within this
-                                     # (used when vertical_m is 0)
-    vertical_m: float = 2.5          # m, horizontal: a ring candidate needs one in an adjacent ring this
-                                     # close (a ring meeting a curb at a shallow angle crosses it tens
-                                     # of columns from the next ring's crossing)
+    agree_m: float = 2.0             # m, crossings (feet, XY) this close are a crossing's neighbours (agreement.py; 0: off)
+    agree_min: int = 3               # crossings, at least this many neighbours, itself included...
+    agree_other: int = 1             # ...of them at least this many on other rings / columns...
+    agree_tol: float = 0.15          # m, ...lying on a line: smaller principal std at most this...
+    agree_extent: float = 0.3        # m, ...larger principal std at least this
     across_rings: bool = True        # also search along columns (curbs the rings run parallel to)
-    detrended_step: bool = True      # the step model with a common slope (height_step.detrended_step)
-    ramp_flat_ratio: float = 0.3     # 1, a ramp-like step needs flat outer windows (height_step.ramp_step; 0: off)
-    ramp_scales: tuple = (1.0, 2.0)  # 1, side window lengths (times side_far) of the ramp test
+    step_scales: tuple = (1.0, 2.0)  # 1, side_far is stretched by each (a ring crossing a smeared face obliquely
+                                     # climbs it over metres); per entry the largest step counts
+    eval_spacing_m: float = 0.08     # m, along rings the step is evaluated at most this often (0: every point)
+    scale_gate: float = 0.0          # 1, the longer scales are computed only where the first reaches this x height_min
+    road_slope_max: float = 0.15     # 1, the road side's slope along a line is clipped to +-this
+    road_flatter: float = 0.02       # 1, the road side is the flatter one: at most this much steeper than the raised side
+    step_t: float = 3.0              # 1, the step must exceed this many standard errors of the line's noise
+    level_ratio: float = 0.5         # 1, beyond the raised side the surface may rise at most this x the step more
+                                     # than the road's grade (road_line.levels_off; 0: off)
+    level_needs_outer: bool = False   # the level test needs points beyond the raised side (else it passes)
+    raised_share: float = 0.0        # 1, the raised side window must hold this share of raised classes (Sidewalk,
+                                     # Ground) when the caller passes them (0: off)
+    side_cover: float = 0.5          # 1, both side windows must hold points over this share of their length (0: off)
+    foot_noise_k: float = 2.0        # 1, a foot lies within max(foot_tol, this x the line's noise) of the road line
     outward_rise: bool = True        # feet only where the step rises away from the ego (|y| grows)
     face_fraction: float = 0.2       # 1, face points from a foot up to this fraction of the step are fitted too (0: off)
-    foot_tol: float = 0.03           # m, a foot point lies at most this far above the lowest road-side height near the step
+    foot_tol: float = 0.01           # m, a foot point lies at most this far above the lowest road-side height near the step
+    foot_refits: int = 2             # times the road line is fitted again beyond the foot found (grazing rings)
+    foot_gap_m: float = 0.2          # m, a road point this far before a low face point is not the foot (sparse lines; 0: off)
     foot_band_m: float = 0.1         # m, around a foot, road-level points this close (horizontally) are foot too
     score_min: float = 0.5           # 1, with a curb score, cells below it are no candidates...
     score_confident: float = 0.9     # 1, ...and from score_min to this score the lower limits (height
@@ -48,7 +62,8 @@ class FeatureConfig:
     def check(self) -> None:
         require(0 <= self.side_near < self.side_far and self.height_min < self.height_max, "features",
                 "0 <= side_near < side_far (m) and height_min < height_max (m)")
-        require(self.window_m > 0 and self.step_min < self.step_max and self.vertical_cols >= 0, "features",
-                "window_m > 0 m, step_min < step_max, vertical_cols >= 0")
-        require(len(self.ramp_scales) > 0 and min(self.ramp_scales) >= 1 and 0 <= self.face_fraction < 1
-                and self.foot_tol > 0, "features", "ramp_scales >= 1, 0 <= face_fraction < 1, foot_tol > 0 m")
+        require(self.window_m > 0 and self.step_min < self.step_max and self.agree_min >= 1, "features",
+                "window_m > 0 m, step_min < step_max, agree_min >= 1")
+        require(len(self.step_scales) > 0 and min(self.step_scales) >= 1, "features", "step_scales >= 1")
+        require(0 <= self.face_fraction < 1 and self.foot_tol > 0 and self.road_slope_max >= 0 and self.step_t >= 0,
+                "features", "0 <= face_fraction < 1, foot_tol > 0 m, road_slope_max >= 0, step_t >= 0")

@@ -3,94 +3,61 @@
 Every statistic uses *metric* windows of horizontal arc length (prefix sums and window entry
 indices), so a road crown or cross-slope, which a fixed +-5-point window turns into a 2 cm step at
 25 m, stays below the limits. Tests (paper / Wang 2021 / MATLAB segmentCurbPoints, adapted):
-- height difference, over side windows [s - side_far, s - side_near] and [s + side_near, s + side_far]:
-  the detrended step (a common slope removed) or a ramp-like step (see `ramp_step`) lies in
-  [height_min + height_min_per_m * (range - height_min_from)+, height_max]; its local maximum
-  along the line is a peak, and cells within band_m of a peak are the curb;
+- height difference: the road-line step (`road_line`: the raised side window's mean above the
+  road side window's own line, side windows [s - side_far, s - side_near] and
+  [s + side_near, s + side_far]) reaches its lower limit (`road_line.step_limit`: a fixed floor,
+  the line's measured noise, optionally range) and at most height_max, the surface beyond the
+  raised side stops rising (`road_line.levels_off`), and the step is the largest passing one
+  within +-side_far along the line (a peak);
 - height deviation: the std of z over +-window_m is at least height_std_min, max-min at most height_max;
 - smoothness: the LOAM curvature |sum(X_j - X_i)| / (n |X_i|) over +-window_m is at least smoothness_min;
 - horizontal continuity at the peak (see ring_continuity).
+Each kept peak is a *crossing* of the line over a curb: the cells within band_m of it, its foot
+(the bottom of the face, `curb_foot.feet_above_line`) and lower face.
 
-Speed: the detrended step is needed at every entry, but a step value below the lowest height
-limit (`floor`) can neither pass nor beat a step that does, so the ramp test's outer windows, the
-range-adaptive limit and the peak search only run where a value reaches `floor`.
+Speed: the step is needed at every entry, but a step below the lowest height limit (`floor`) can
+neither pass nor beat a step that does, so the limits, the level test and the peak search only
+run where a value reaches `floor`.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .curb_foot import feet
-from .line_windows import SideWindows, WindowEdges, mark_ranges, prefix_sums, subset, window_rows, window_sum
+from .curb_foot import feet_above_line
+from .line_windows import ScaleWindows, SideWindows, WindowEdges, prefix_sums, subset, thin_rows, window_rows, window_sum
 from .ring_continuity import line_arc
+from .road_line import LineSums, levels_off, line_noise, road_line_step, side_fit, sides_cover, step_limit
 
 if TYPE_CHECKING:
     from .config import FeatureConfig
 
 
-def detrended_step(s: np.ndarray, same: np.ndarray, z: np.ndarray, w: SideWindows) -> np.ndarray:
-    """(Q,) m, |gamma| of z = alpha + beta u + gamma [after] fitted over both side windows.
 
-    u is the arc along the line; gamma is the step with the common slope removed, so a sloped
-    road is no curb. By the analysis-of-covariance identity gamma = (mean z_a - mean z_b) -
-    beta (mean u_a - mean u_b) with beta the pooled within-window slope, from window sums only.
-    s, z (M,) m and same (M-1,) describe the lines; w holds the side windows of Q entries.
-    """
-    m = s.shape[0]
-    starts = np.flatnonzero(np.concatenate([[True], ~same]))   # (L,) first entry of each line
-    u = s - np.repeat(s[starts], np.diff(np.append(starts, m)))   # (M,) m, arc from the line start
-    cu, cuu, cuz = prefix_sums(u), prefix_sums(u * u), prefix_sums(u * z)   # (M+1,) prefix sums of u, u^2, u z
-    usb, usa = window_sum(cu, w.b0, w.b1), window_sum(cu, w.a0, w.a1)  # (Q,) m, u summed per window
-    ub, ua = usb / w.nb, usa / w.na                             # (Q,) m, mean u
-    suu = window_sum(cuu, w.b0, w.b1) - ub * usb + window_sum(cuu, w.a0, w.a1) - ua * usa   # (Q,) m^2, pooled centred sums
-    suz = window_sum(cuz, w.b0, w.b1) - ub * w.zb + window_sum(cuz, w.a0, w.a1) - ua * w.za
-    ok = w.enough & (suu > 1e-9)
-    beta = suz / np.where(ok, suu, 1.0)
-    return np.where(ok, np.abs(w.ma - w.mb - beta * (ua - ub)), 0.0)
+class LineCrossings(NamedTuple):
+    """The curb crossings found along lines: P peaks and the K entries marked for them."""
 
+    peak: np.ndarray        # (P,) int64 entries of the height-step peaks
+    foot: np.ndarray        # (P,) int64 entries of their feet (the bottom of the face)
+    step: np.ndarray        # (P,) m, the step heights
+    rising: np.ndarray      # (P,) bool, the step rises away from the ego (|y| grows): an ego-road curb
+    entries: np.ndarray     # (K,) int64 entries marked curb (band, foot, face; may repeat)
+    of_peak: np.ndarray     # (K,) int64, the crossing (0..P-1) each entry belongs to
+    fit: np.ndarray         # (K,) bool, the entry is a foot or lower-face point (what the fits use)
+    noise: np.ndarray       # (L,) m, each line's measured noise (residual std of its road-line fits; 0 when given)
 
-def ramp_step(cz: np.ndarray, edges: WindowEdges, w: SideWindows, cfg: FeatureConfig, floor: float) -> np.ndarray:
-    """(R,) m, |mean height after - before| where the change is local: a curb seen as a ramp.
+    @classmethod
+    def empty(cls, n_lines: int = 0) -> "LineCrossings":
+        i, b = np.zeros(0, np.int64), np.zeros(0, bool)
+        return cls(i, i, np.zeros(0), b, i, i, b, np.zeros(n_lines))
 
-    A ring meeting a curb at a shallow angle runs down its face over a metre or more; the common
-    slope of the detrended model absorbs that ramp, so the plain difference of the side windows'
-    means counts too, but only where the outer windows (one window length farther out) continue
-    each side's height to within ramp_flat_ratio of the step: a sloped road or driveway changes
-    height steadily, a curb once. Each of ramp_scales stretches the windows (longer ramps).
-
-    cz : (M+1,) prefix sums of z; edges, w : window entries and side windows of the R entries;
-    floor : m, steps below it are left at 0, so each further test only reads the entries that
-    passed the ones before (the step, then the after side's outer window, then the before side's).
-    """
-    best = np.zeros(w.mb.shape)                                 # (R,) m
-    for k in cfg.ramp_scales:   # a couple of scales, each whole-array
-        sub, step = _ramp_scale(cz, edges, w, k, cfg, floor)
-        best[sub] = np.maximum(best[sub], step)
-    return best
-
-
-def _ramp_scale(cz: np.ndarray, edges: WindowEdges, w: SideWindows, k: float, cfg: FeatureConfig,
-                floor: float) -> tuple[np.ndarray, np.ndarray]:
-    """(S,) positions and (S,) m steps of the ramp test at scale k that pass it (see ramp_step)."""
-    def mean(i0, i1):
-        n = i1 - i0
-        return window_sum(cz, i0, i1) / np.maximum(n, 1), n >= cfg.min_side_points
-    far, ratio = cfg.side_far * k, cfg.ramp_flat_ratio
-    if k == 1:
-        b, a, ok = w.mb, w.ma, w.enough
-    else:
-        (b, okb), (a, oka) = mean(edges.at(-far), w.b1), mean(w.a0, edges.at(far))   # (R,) m, side windows
-        ok = okb & oka
-    sub = np.flatnonzero(ok & (np.abs(a - b) >= floor))         # (S,) positions
-    b, a = b[sub], a[sub]
-    step = np.abs(a - b)                                         # (S,) m
-    oa, oka = mean(edges.at(far, sub), edges.at(2 * far, sub))               # outer window after
-    keep = oka & (np.abs(oa - a) <= ratio * step)
-    sub, b, step = sub[keep], b[keep], step[keep]
-    ob, okb = mean(edges.at(-2 * far, sub), edges.at(-far, sub))             # outer window before
-    keep = okb & (np.abs(ob - b) <= ratio * step)
-    return sub[keep], step[keep]
+    def masks(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """(M,) bool curb entries and (M,) bool fit entries."""
+        curb, fit = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
+        curb[self.entries] = True
+        fit[self.entries[self.fit]] = True
+        return curb, fit
 
 
 def window_stats(p: np.ndarray, lo: np.ndarray, hi: np.ndarray, cap: int):
@@ -109,36 +76,34 @@ def window_stats(p: np.ndarray, lo: np.ndarray, hi: np.ndarray, cap: int):
     return zr, std, smooth
 
 
-def _peaks(delta: np.ndarray, p: np.ndarray, half: tuple, floor: float, cfg: FeatureConfig,
-           scale: np.ndarray | None = None) -> np.ndarray:
-    """(P,) entries whose step passes the range-adaptive limits and is the largest within +-side_far.
+def _peaks(delta: np.ndarray, limit, half: tuple, floor: float, cfg: FeatureConfig) -> np.ndarray:
+    """(P,) entries whose step passes its lower limit and is the largest passing one within their half windows.
 
-    half : callables entries -> (E,) int64 window bounds b0, a1 (entry index of s -+ side_far).
-    scale : optional (M,) per-entry factor on the lower height limit (see `line_candidates`)
+    limit : callable (C,) entries -> (C,) m, their lower limits (only the few entries at or above
+        `floor` are asked)
+    half : callables entries -> (E,) int64 window bounds b0, a1 (entry indices of s -+ the half window).
     """
     m = delta.shape[0]
     c = np.flatnonzero((delta >= floor) & (delta <= cfg.height_max))   # (C,) the few possible steps
-    # Range-adaptive lower limit: far rings are sparse and noisy, so their road crown,
-    # cross-slope and range noise pass a fixed 5 cm test.
-    h_min = cfg.height_min + cfg.height_min_per_m * np.maximum(np.hypot(p[c, 0], p[c, 1]) - cfg.height_min_from, 0)
-    if scale is not None:
-        h_min = h_min * scale[c]
-    # At least both line neighbours (cheap), then the largest within +-side_far.
-    prev_d = np.where(c > 0, delta[np.maximum(c - 1, 0)], 0.0)
-    next_d = np.where(c < m - 1, delta[np.minimum(c + 1, m - 1)], 0.0)
-    dc = delta[c]
-    sel = c[(dc >= h_min) & (dc >= prev_d) & (dc >= next_d)]
-    if sel.size == 0:
-        return sel
-    w0, w1 = half[0](sel), half[1](sel)
-    j = w0[:, None] + np.arange(min(cfg.max_window_points, int((w1 - w0).max())))
-    local_max = np.where(j < w1[:, None], delta[np.minimum(j, m - 1)], 0).max(axis=1)
-    return sel[delta[sel] >= local_max]
+    c = c[delta[c] >= limit(c)]
+    if c.size == 0:
+        return c
+    # Only passing steps compete: a spurious step beside a gap (which fails its limit) must not
+    # outrank a curb next to it. The passing entries are few, so each is compared with the
+    # passing entries inside its half windows only.
+    dc = delta[c]                                               # (C,) m
+    lo = np.searchsorted(c, half[0](c), "left")                # (C,) first passing entry in the window
+    hi = np.searchsorted(c, half[1](c), "left")                # (C,) one past the last
+    width = int((hi - lo).max())
+    j = lo[:, None] + np.arange(width)                          # (C, width) passing entries
+    local_max = np.where(j < hi[:, None], dc[np.minimum(j, c.size - 1)], 0.0).max(axis=1)
+    return c[dc >= local_max]
 
 
 def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring: bool,
-                    cfg: FeatureConfig, scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Curb candidates among points ordered along lines, and the points the fits use.
+                    cfg: FeatureConfig, scale: np.ndarray | None = None,
+                    noise: np.ndarray | None = None, raised: np.ndarray | None = None) -> LineCrossings:
+    """Curb crossings among points ordered along lines.
 
     Parameters
     ----------
@@ -146,73 +111,151 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     width : columns per ring; ring : the lines are rings (else columns)
     scale : optional (M,) float > 0, per-entry factor on the lower limits (height step, height std,
         smoothness): below 1 relaxes them (a confident CNN), above 1 tightens them
+    noise : optional (M,) m, each entry's noise for the lower limit and the foot (columns take
+        their rings'); None: each line's own, measured here (`road_line.line_noise`)
+    raised : optional (M,) bool, the entry's class may be a curb's raised side (sidewalk, ground);
+        with raised_share > 0 the raised side window must hold at least that share of such entries
 
     Returns
     -------
-    curb : (M,) bool, the band around each peak, its foot and lower face
-    fit : (M,) bool, the foot and lower face (the curb's bottom edge in XY)
+    LineCrossings (entries index p; `masks(M)` gives the curb and fit masks)
     """
     m = p.shape[0]
-    none = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
+    n_lines = int(line.max()) + 1 if m else 0
+    none = LineCrossings.empty(n_lines)
     if m < 2:
         return none
     same, pair_ok, s = line_arc(p, line, col, width, ring, cfg)
     edges = WindowEdges(s)
-    # Rings are dense (nearly every entry holds both windows); columns are not.
-    rows = None if ring else window_rows(s, edges.ramp, cfg)    # (R,) entries that may step; None: all
+    # Rings are dense (nearly every entry holds both windows); columns are not. Near rings hold a
+    # point every 1-2 cm: the step is evaluated every eval_spacing_m (the windows still sum every point).
+    rows = thin_rows(s, cfg.eval_spacing_m) if ring else window_rows(s, edges.ramp, cfg)   # (R,) entries; None: all
     if rows is not None:
         if rows.size == 0:
             return none
         edges = edges.restrict(rows)
     z = np.ascontiguousarray(p[:, 2])                           # (M,) m
-    cz = prefix_sums(z)                                             # (M+1,) m, prefix sums of z
-    w = SideWindows.build(edges, cz, cfg)                       # windows of the R entries
-    if cfg.clean_windows:
-        # No occlusion gap inside the windows: a step into a skipped car or pole is no curb.
-        bad = np.concatenate([[0], np.cumsum(same & ~pair_ok)])    # (M,) bad gaps before entry i
-        w = w._replace(enough=w.enough & (bad[np.maximum(w.a1 - 1, 0)] - bad[w.b0] == 0))
+    cz = prefix_sums(z)                                         # (M+1,) m, prefix sums of z
+    sums = LineSums.build(s, same, z, cz)
+    bad = np.concatenate([[0], np.cumsum(same & ~pair_ok)]) if cfg.clean_windows else None   # (M,) bad gaps before entry i
+    r_all = np.arange(m) if rows is None else rows              # (R,) entries of the windows
+    n_r = r_all.shape[0]
+    # The road-line step at the first window scale for every entry; the longer scales only where
+    # it reaches scale_gate x the lowest limit (a smeared face already shows part of its step).
+    floor = cfg.height_min * (1.0 if scale is None else float(scale.min()))   # m
+    step, road_after = np.zeros(n_r), np.zeros(n_r, dtype=bool)   # (R,) m; the road side lies after the entry
+    se, grade = np.ones(n_r), np.zeros(n_r)                      # (R,) step std error per unit noise; road slope
+    which = np.zeros(n_r, dtype=np.int64)                        # (R,) index of the winning scale
+    scales = []
+    for i, k in enumerate(cfg.step_scales):
+        pos = None if i == 0 else np.flatnonzero(step >= cfg.scale_gate * floor)   # (S,) positions, or all
+        if pos is not None and pos.size == 0:
+            scales.append((pos, SideWindows(*(np.zeros(0, t) for t in (np.int64,) * 6 + (float,) * 4 + (bool,)))))
+            continue
+        wk_ = SideWindows.build(edges, cz, cfg, k, pos)         # windows of those positions
+        if bad is not None:
+            # No occlusion gap inside the windows: a step into a skipped car or pole is no curb.
+            wk_ = wk_._replace(enough=wk_.enough & (bad[np.maximum(wk_.a1 - 1, 0)] - bad[wk_.b0] == 0))
+        scales.append((pos, wk_))
+        e = subset(wk_.enough)                                  # entries with both windows filled
+        rl = road_line_step(sums, wk_.take(e), cfg)
+        if i == 0:
+            resid = (rl.resid, r_all if e is None else r_all[e])   # the noise is measured at the first scale
+        sel = np.arange(wk_.b0.shape[0]) if e is None else e    # indices into wk_
+        if pos is not None:
+            sel = pos[sel]                                      # positions in R
+        better = rl.step > step[sel]
+        sel = sel[better]
+        step[sel], road_after[sel], se[sel], grade[sel] = rl.step[better], rl.road_after[better], rl.se[better], rl.grade[better]
+        which[sel] = i
+    w = ScaleWindows(scales, which)                             # each entry's winning windows
+    if noise is None:
+        line_sigma = line_noise(resid[0], line[resid[1]], n_lines)   # (L,) m
+        noise = line_sigma[line]                               # (M,) m per entry
+    else:
+        line_sigma = np.zeros(n_lines)
     # No step below the lowest height limit can pass or outrank one that does.
-    floor = cfg.height_min if cfg.height_min_per_m >= 0 else -np.inf   # m
-    if scale is not None:
-        floor *= float(scale.min())
-    step = np.zeros(w.b0.shape[0])                              # (R,) m
-    if cfg.detrended_step:
-        e = subset(w.enough)                                    # entries with both windows filled
-        d = detrended_step(s, same, z, w.take(e))
-        if e is None:
-            step = d
-        else:
-            step[e] = d
-    if cfg.ramp_flat_ratio > 0:
-        step = np.maximum(step, ramp_step(cz, edges, w, cfg, floor))
     if rows is None:
         delta, at = step, (lambda e: e)                         # (M,) m, step per entry
     else:
         delta = np.zeros(m)
         delta[rows] = step
         at = lambda e: np.searchsorted(rows, e)                 # noqa: E731, entries -> positions in rows
-    peak = _peaks(delta, p, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg, scale)   # (P,) entries
-    if peak.size == 0:
-        return none
-    # The paper's tests at the peaks (hi > lo always: the window holds the peak itself).
-    lo = np.searchsorted(s, s[peak] - cfg.window_m, "left")
-    hi = np.searchsorted(s, s[peak] + cfg.window_m, "right")
-    zr, std, smooth = window_stats(p, lo, hi, cfg.max_window_points)
+    c_raised = prefix_sums(raised.astype(np.float64)) if raised is not None else None   # (M+1,)
+
+    def limit(c: np.ndarray) -> np.ndarray:                     # (C,) m, lower limits of entries c
+        q = at(c)
+        lim = step_limit(se[q], noise[c], np.hypot(p[c, 0], p[c, 1]), cfg)
+        if scale is not None:
+            lim = lim * scale[c]
+        ok = np.ones(c.shape[0], dtype=bool)
+        for i, k in enumerate(cfg.step_scales):                 # each scale's own windows
+            g = which[q] == i
+            if not g.any():
+                continue
+            qg = q[g]
+            pos, win = scales[i]
+            at_win = qg if pos is None else np.searchsorted(pos, qg)   # positions in that scale's windows
+            if cfg.side_cover > 0:
+                ok[g] &= sides_cover(sums, win, at_win, cfg, k)
+            if cfg.level_ratio > 0:
+                ok[g] &= levels_off(sums, edges, win, at_win, road_after[qg], grade[qg], step[qg], cfg, k, qg)
+        if c_raised is not None and cfg.raised_share > 0:
+            wq = w.take(q)
+            i0 = np.where(road_after[q], wq.b0, wq.a0)
+            i1 = np.where(road_after[q], wq.b1, wq.a1)
+            ok &= window_sum(c_raised, i0, i1) >= cfg.raised_share * np.maximum(i1 - i0, 1)
+        return np.where(ok, lim, np.inf)
+    # One peak per crossing: a step is the largest within the longest windows (a gutter seen from
+    # the crown side 1-2 m before the face is the same curb).
+    far = cfg.side_far * max(cfg.step_scales)
+    peak = _peaks(delta, limit, (lambda e: edges.at(-far, at(e)), lambda e: edges.at(far, at(e))), floor, cfg)   # (P,) entries
+    if peak.size and (cfg.height_std_min > 0 or cfg.smoothness_min > 0):
+        # The paper's tests at the peaks (hi > lo always: the window holds the peak itself).
+        lo = np.searchsorted(s, s[peak] - cfg.window_m, "left")
+        hi = np.searchsorted(s, s[peak] + cfg.window_m, "right")
+        zr, std, smooth = window_stats(p, lo, hi, cfg.max_window_points)
+        k_lim = 1.0 if scale is None else scale[peak]          # (P,) or scalar, limit factor
+        peak = peak[(zr <= cfg.height_max) & (std >= cfg.height_std_min * k_lim) & (smooth >= cfg.smoothness_min * k_lim)]
     # Horizontal continuity on both sides of the peak (or the line ends there).
     gap_b, gap_a = np.maximum(peak - 1, 0), np.minimum(peak, m - 2)   # (P,) gap entries before, after
-    h_ok = ((peak == 0) | ~same[gap_b] | pair_ok[gap_b]) & ((peak == m - 1) | ~same[gap_a] | pair_ok[gap_a])
-    k_lim = 1.0 if scale is None else scale[peak]              # (P,) or scalar, limit factor
-    good = (zr <= cfg.height_max) & (std >= cfg.height_std_min * k_lim) & (smooth >= cfg.smoothness_min * k_lim) & h_ok
-    peak = peak[good]
-    # Band: every point within band_m of a kept peak.
-    band = mark_ranges(m, np.searchsorted(s, s[peak] - cfg.band_m, "left"),
-                       np.searchsorted(s, s[peak] + cfg.band_m, "right"))
-    # Which side window lies farther from the ego (mean |y|), at the peaks only.
+    peak = peak[((peak == 0) | ~same[gap_b] | pair_ok[gap_b]) & ((peak == m - 1) | ~same[gap_a] | pair_ok[gap_a])]
+    if peak.size == 0:
+        return none
     k = at(peak)                                                # (P,) positions in rows
-    ay = prefix_sums(np.abs(p[:, 1]))                               # (M+1,) m, prefix sums of |y|
     wk = w.take(k)
+    after = road_after[k]                                       # (P,) the road lies after the peak
+    # The ego road's curbs rise away from it (|y| grows from the road side to the raised side):
+    # a step down beyond a sidewalk (to lower ground) or up onto a median's far side is no foot
+    # of the ego road's curb.
+    ay = prefix_sums(np.abs(p[:, 1]))                           # (M+1,) m, prefix sums of |y|
     y_b = window_sum(ay, wk.b0, wk.b1) / wk.nb
     y_a = window_sum(ay, wk.a0, wk.a1) / wk.na
-    after = wk.ma < wk.mb                                       # (P,) the road lies after the peak
-    foot, face = feet(p, line, peak, after, (y_a > y_b) != after, cfg)
-    return band | foot | face, foot | face
+    rising = (y_a > y_b) != after if cfg.outward_rise else np.ones(peak.size, dtype=bool)
+    i0, i1 = np.where(after, wk.a0, wk.b0), np.where(after, wk.a1, wk.b1)   # (P,) road window entries
+    tol = np.maximum(cfg.foot_tol, cfg.foot_noise_k * noise[peak])      # (P,) m
+    far = cfg.side_far * np.asarray(cfg.step_scales, dtype=np.float64)[which[k]]   # (P,) m, the peak's window length
+    for refit in range(cfg.foot_refits + 1):
+        road = side_fit(sums, i0, i1, cfg.road_slope_max)
+        foot, located, f_ent, f_of = feet_above_line(p, sums.u, line, peak, after, (road.mean_u, road.mean_z, road.beta),
+                                                     delta[peak], tol, cfg, ring)
+        # A ring grazing a smeared face has its lower part inside the peak's road window, which
+        # tilts the line up and stops the walk early: fit the road again beyond the foot found.
+        sf = s[foot]
+        i0 = np.where(after, np.searchsorted(s, sf + cfg.side_near, "left"), np.searchsorted(s, sf - far, "left"))
+        i1 = np.where(after, np.searchsorted(s, sf + far, "left"), np.searchsorted(s, sf - cfg.side_near, "left"))
+        enough = i1 - i0 >= cfg.min_side_points
+        i0, i1 = np.where(enough, i0, np.where(after, wk.a0, wk.b0)), np.where(enough, i1, np.where(after, wk.a1, wk.b1))
+    keep = (rising & located)[f_of]                              # feet only where the step rises outward
+                                                                 # and the bottom edge is located
+    f_ent, f_of = f_ent[keep], f_of[keep]
+    # Band: every point within band_m of each peak (of its foot with band_at_foot).
+    centre = foot if cfg.band_at_foot else peak
+    lo = np.searchsorted(s, s[centre] - cfg.band_m, "left")
+    hi = np.searchsorted(s, s[centre] + cfg.band_m, "right")
+    n = hi - lo                                                 # (P,) entries per band
+    b_of = np.repeat(np.arange(peak.size), n)
+    b_ent = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
+    return LineCrossings(peak, foot, delta[peak], rising, np.concatenate([b_ent, f_ent]),
+                         np.concatenate([b_of, f_of]),
+                         np.concatenate([np.zeros(b_ent.size, bool), np.ones(f_ent.size, bool)]), line_sigma)

@@ -71,11 +71,21 @@ def window_rows(s: np.ndarray, ramp: np.ndarray, cfg: FeatureConfig) -> np.ndarr
         return None
     if m <= 2 * n:
         return np.zeros(0, dtype=np.int64)
-    far = cfg.side_far * (max(cfg.ramp_scales) if cfg.ramp_flat_ratio > 0 else 1.0) + 1e-6   # m, with slack
+    far = cfg.side_far * max(cfg.step_scales) + 1e-6            # m, the longest windows, with slack
     ok = np.zeros(m, dtype=bool)
     mid = s[n:m - n]                                            # (M-2n,) m
     ok[n:m - n] = (ramp[2 * n:] < mid + far) & (ramp[:m - 2 * n] >= mid - far)
     return None if ok.mean() > DENSE else np.flatnonzero(ok)
+
+
+def thin_rows(s: np.ndarray, spacing: float) -> np.ndarray | None:
+    """(R,) entries, the first of each spacing-metre bin of arc length s (sorted); None: all
+    (spacing 0, or thinning would keep more than DENSE of them)."""
+    if spacing <= 0 or s.shape[0] < 2:
+        return None
+    b = np.floor(s / spacing)
+    keep = np.concatenate([[True], b[1:] != b[:-1]])
+    return None if keep.mean() > DENSE else np.flatnonzero(keep)
 
 
 class SideWindows(NamedTuple):
@@ -94,10 +104,12 @@ class SideWindows(NamedTuple):
     enough: np.ndarray    # (Q,) bool, both windows hold min_side_points
 
     @classmethod
-    def build(cls, edges: "WindowEdges", cz: np.ndarray, cfg: FeatureConfig) -> "SideWindows":
-        """The windows of the entries `edges` was made for; cz (M+1,) prefix sums of z."""
-        b0, b1 = edges.at(-cfg.side_far), edges.at(-cfg.side_near)
-        a0, a1 = edges.at(cfg.side_near), edges.at(cfg.side_far)
+    def build(cls, edges: "WindowEdges", cz: np.ndarray, cfg: FeatureConfig, k: float = 1.0,
+              sub: np.ndarray | None = None) -> "SideWindows":
+        """The windows of the entries `edges` was made for (or of its positions sub), side_far
+        stretched k times; cz (M+1,) prefix sums of z."""
+        b0, b1 = edges.at(-cfg.side_far * k, sub), edges.at(-cfg.side_near, sub)
+        a0, a1 = edges.at(cfg.side_near, sub), edges.at(cfg.side_far * k, sub)
         nb, na = b1 - b0, a1 - a0
         enough = (nb >= cfg.min_side_points) & (na >= cfg.min_side_points)
         nb, na = np.maximum(nb, 1), np.maximum(na, 1)
@@ -107,6 +119,37 @@ class SideWindows(NamedTuple):
     def take(self, sub: np.ndarray | None) -> "SideWindows":
         """The windows of entries sub (positions; None: all)."""
         return self if sub is None else SideWindows(*(v[sub] for v in self))
+
+
+
+class ScaleWindows:
+    """Side windows at several scales: the first for every entry, the others for subsets of them.
+
+    scales[i] is (positions (S_i,) sorted, or None for all; SideWindows of those positions);
+    `which` (R,) the scale each entry's step came from. `take(q)` gives every position its own.
+    """
+
+    def __init__(self, scales: list, which: np.ndarray):
+        self.scales, self.which = scales, which
+
+    def take(self, q: np.ndarray) -> SideWindows:
+        """SideWindows of positions q (Q,), each from its winning scale."""
+        out = self.scales[0][1].take(q)
+        for i in range(1, len(self.scales)):
+            g = np.flatnonzero(self.which[q] == i)
+            if g.size == 0:
+                continue
+            pos, win = self.scales[i]
+            got = win.take(np.searchsorted(pos, q[g]))
+            out = SideWindows(*(_put(v, g, gv) for v, gv in zip(out, got)))
+        return out
+
+
+def _put(v: np.ndarray, g: np.ndarray, gv: np.ndarray) -> np.ndarray:
+    """A copy of v with v[g] = gv."""
+    v = v.copy()
+    v[g] = gv
+    return v
 
 
 def subset(mask: np.ndarray) -> np.ndarray | None:
@@ -125,13 +168,3 @@ def prefix_sums(v: np.ndarray) -> np.ndarray:
     c[0] = 0.0
     np.cumsum(v, out=c[1:])
     return c
-
-
-def mark_ranges(m: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(M,) bool, entries inside any [lo, hi) (a few short ranges: no pass over all M entries)."""
-    n = np.maximum(hi - lo, 0)                                  # (P,) entries per range
-    out = np.zeros(m, dtype=bool)
-    total = int(n.sum())
-    if total:
-        out[np.repeat(lo - np.cumsum(n) + n, n) + np.arange(total)] = True
-    return out

@@ -4,7 +4,8 @@ Horizontal continuity: the gap to the next point on a ring is below k * r * dthe
 except that a run of gaps with a curb-like net height change counts as continuous (a ring that
 crosses a curb steeply jumps in range between road and sidewalk; that jump is the curb, not an
 occlusion), and such a run collapses to one place along the line so the windows span both sides.
-Vertical continuity: a ring candidate needs another one in an adjacent ring nearby.
+Vertical continuity (`vertical_continuity`, the Sun 2019 baseline's): a candidate needs another one
+in an adjacent ring nearby; the detector itself uses line agreement (`agreement`).
 """
 from __future__ import annotations
 
@@ -112,28 +113,3 @@ def vertical_continuity(cand: np.ndarray, cols: int) -> np.ndarray:
     above = np.concatenate([np.zeros((1, w), bool), near[:-1]])
     below = np.concatenate([near[1:], np.zeros((1, w), bool)])
     return cand & (above | below)
-
-
-def vertical_continuity_xy(cand: np.ndarray, xyz: np.ndarray, dist: float) -> np.ndarray:
-    """Keep candidates with another candidate in an adjacent ring within `dist` metres (XY).
-
-    A ring meeting a curb at a shallow angle crosses it tens of columns from where the next
-    ring does, so the neighbour is sought by distance, not by column.
-
-    Parameters
-    ----------
-    cand : (h, W) bool
-    xyz : (h, W, 3) float metres, sensor frame, the same rows
-    """
-    from scipy.spatial import cKDTree
-    flat = np.flatnonzero(cand)                                  # (n,) flat cells (np.argwhere is ~10x slower)
-    rc = np.stack(np.divmod(flat, cand.shape[1]), axis=1)        # (n, 2) row, column
-    out = np.zeros_like(cand)
-    if rc.shape[0] < 2:
-        return out
-    xy = xyz[rc[:, 0], rc[:, 1], :2].astype(np.float64)          # (n, 2) m, sensor frame
-    pairs = cKDTree(xy).query_pairs(dist, output_type="ndarray")  # (P, 2) candidate pairs
-    pairs = pairs[np.abs(rc[pairs[:, 0], 0] - rc[pairs[:, 1], 0]) == 1]
-    keep = rc[np.unique(pairs)]
-    out[keep[:, 0], keep[:, 1]] = True
-    return out
