@@ -23,7 +23,7 @@ road_angles:  # RoadAnglesConfig (curbnet.stages.road_angles)
   merge_deg: 30.0  # deg, segment centres closer than this merge (SectorMergeThreshold)
 features:  # FeatureConfig (curbnet.stages.features.config)
   side_near: 0.1  # m, height windows start this far from the point...
-  side_far: 1.2  # m, ...and end this far, on each side
+  side_far: 2.4  # m, ...and end this far, on each side
   min_side_points: 2  # points needed in each height window
   height_min: 0.05  # m, |mean height after - before|, lower limit (a curb)
   height_max: 0.4  # m, upper limit (taller is a wall or a car)
@@ -48,11 +48,10 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   agree_tol: 0.15  # m, ...lying on a line: smaller principal std at most this...
   agree_extent: 0.3  # m, ...larger principal std at least this
   across_rings: true  # also search along columns (curbs the rings run parallel to)
-  step_scales: [1.0, 2.0]  # 1, side_far is stretched by each (a ring crossing a smeared face obliquely climbs it over metres); per entry the largest step counts
   eval_spacing_m: 0.08  # m, along rings the step is evaluated at most this often (0: every point)
-  scale_gate: 0.0  # 1, the longer scales are computed only where the first reaches this x height_min
   road_slope_max: 0.15  # 1, the road side's slope along a line is clipped to +-this
   road_flatter: 0.02  # 1, the road side is the flatter one: at most this much steeper than the raised side
+  inward_weight: 0.5  # 1, a step rising towards the ego competes at this share of its height (road_line)
   step_t: 3.0  # 1, the step must exceed this many standard errors of the line's noise
   level_ratio: 0.5  # 1, beyond the raised side the surface may rise at most this x the step more than the road's grade (road_line.levels_off; 0: off)
   level_needs_outer: false  # the level test needs points beyond the raised side (else it passes)
@@ -62,7 +61,7 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   outward_rise: true  # feet (the points fitted) only where the step rises away from the ego (|y| grows)
   face_fraction: 0.2  # 1, face points from a foot up to this fraction of the step height are fitted too (0: off)
   foot_tol: 0.01  # m, a foot point lies at most this far above the lowest road-side height near the step
-  foot_refits: 2  # times the road line is fitted again beyond the foot found (grazing rings)
+  foot_refits: 1  # times the road line is fitted again beyond the foot found (grazing rings)
   foot_gap_m: 0.2  # m, a road point this far before a low face point is not the foot (sparse lines; 0: off)
   foot_band_m: 0.1  # m, around a foot, road-level points this close (horizontally) are foot too
   score_min: 0.5  # 1, with a curb score, cells below it are no candidates...

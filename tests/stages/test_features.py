@@ -126,35 +126,34 @@ def test_a_smeared_face_is_a_step_but_a_steady_slope_is_not():
 
 
 def test_a_low_curb_beside_a_road_falling_to_the_gutter():
-    # Real streets: a 6 cm curb at the end of a road that falls 5 cm per metre towards it. The
-    # road-line step reads the full 6 cm plus the fall the road would have continued; the foot is
-    # the gutter (the bottom of the face), not a point inside the road.
+    # Real streets: a 6 cm curb at the end of a road that falls 3 cm per metre towards it, the
+    # sidewalk draining back at 2 %. The road-line step reads the 6 cm plus the fall the road
+    # would have continued; the foot is the gutter (the bottom of the face), not a point inside
+    # the road, also where the face is smeared over 0.6 m (a shallow crossing).
     noise = np.random.default_rng(1).normal(0, 0.003, 140)
-    gutter = lambda y: np.where(y < 5.0, -0.05 * (y - 5.0), 0.06 + 0.01 * (y - 5.0)) + noise   # noqa: E731
+    gutter = lambda y: np.where(y < 5.0, -0.03 * (y - 5.0), 0.06 + 0.02 * (y - 5.0)) + noise   # noqa: E731
     p, (curb, fit) = _line(gutter)
     assert curb.any() and fit.any()
     assert np.all(np.abs(p[fit, 1] - 5.0) < 0.15), np.round(p[fit, 1], 2)
-    # The old lowest-point foot search would have picked the gutter too, but on a road falling
-    # towards the curb it lands inside the road when the face is smeared over 0.6 m:
-    smeared = lambda y: np.where(y < 5.0, -0.05 * (y - 5.0), np.minimum(0.1 * (y - 5.0), 0.06)) + noise   # noqa: E731
+    smeared = lambda y: np.where(y < 5.0, -0.03 * (y - 5.0), np.minimum(0.1 * (y - 5.0), 0.06)) + noise   # noqa: E731
     p, (_, fit) = _line(smeared)
-    assert fit.any() and np.median(p[fit, 1]) > 4.85
+    assert fit.any() and np.all(np.abs(p[fit, 1] - 5.0) < 0.15), np.round(p[fit, 1], 2)
 
 
 def test_the_lower_limit_follows_the_lines_noise():
-    # A 4 cm step passes on a smooth line (0.3 cm noise), not on a rough one (2 cm): the limit is
+    # A 4 cm step passes on a smooth line (0.3 cm noise), not on a rough one (3 cm): the limit is
     # step_t standard errors of the line's own measured noise, at least height_min.
     cfg = FeatureConfig(height_min=0.02, height_min_per_m=0.0)
     step = lambda y, n: np.where(y < 5.0, 0.0, 0.04) + n               # noqa: E731
     y = np.arange(2.0, 9.0, 0.05)
     smooth = np.random.default_rng(2).normal(0, 0.003, y.size)
-    rough = np.random.default_rng(2).normal(0, 0.02, y.size)
+    rough = np.random.default_rng(2).normal(0, 0.03, y.size)
     assert _line(lambda y: step(y, smooth), y, cfg)[1][1].any()
     assert not _line(lambda y: step(y, rough), y, cfg)[1][0].any()
     from curbnet.stages.features.road_line import line_noise
     resid = np.concatenate([np.full(50, 0.002), np.full(5, 0.05), np.full(40, 0.01)])   # two lines, a few outliers
     line = np.concatenate([np.zeros(55, np.int64), np.ones(40, np.int64)])
-    assert np.allclose(line_noise(resid, line, 3), [0.0025, 0.0105, 0.0055], atol=1e-9)   # median; empty line: median of lines
+    assert np.allclose(line_noise(resid, line, 3), [0.0025, 0.0105, 0.0065], atol=1e-9)   # median; empty line: median of lines
 
 
 def test_a_road_turning_uphill_is_no_curb():

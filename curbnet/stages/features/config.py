@@ -9,7 +9,8 @@ from ...config import require
 @dataclass
 class FeatureConfig:
     side_near: float = 0.1           # m, height windows start this far from the point...
-    side_far: float = 1.2            # m, ...and end this far, on each side
+    side_far: float = 2.4            # m, ...and end this far, on each side (a ring crossing a smeared face
+                                     # obliquely climbs it over metres)
     min_side_points: int = 2         # points needed in each height window
     height_min: float = 0.05         # m, |mean height after - before|, lower limit (a curb)
     height_max: float = 0.4          # m, upper limit (taller is a wall or a car)
@@ -34,12 +35,10 @@ class FeatureConfig:
     agree_tol: float = 0.15          # m, ...lying on a line: smaller principal std at most this...
     agree_extent: float = 0.3        # m, ...larger principal std at least this
     across_rings: bool = True        # also search along columns (curbs the rings run parallel to)
-    step_scales: tuple = (1.0, 2.0)  # 1, side_far is stretched by each (a ring crossing a smeared face obliquely
-                                     # climbs it over metres); per entry the largest step counts
     eval_spacing_m: float = 0.08     # m, along rings the step is evaluated at most this often (0: every point)
-    scale_gate: float = 0.0          # 1, the longer scales are computed only where the first reaches this x height_min
     road_slope_max: float = 0.15     # 1, the road side's slope along a line is clipped to +-this
     road_flatter: float = 0.02       # 1, the road side is the flatter one: at most this much steeper than the raised side
+    inward_weight: float = 0.5       # 1, a step rising towards the ego competes at this share of its height (road_line)
     step_t: float = 3.0              # 1, the step must exceed this many standard errors of the line's noise
     level_ratio: float = 0.5         # 1, beyond the raised side the surface may rise at most this x the step more
                                      # than the road's grade (road_line.levels_off; 0: off)
@@ -51,7 +50,7 @@ class FeatureConfig:
     outward_rise: bool = True        # feet only where the step rises away from the ego (|y| grows)
     face_fraction: float = 0.2       # 1, face points from a foot up to this fraction of the step are fitted too (0: off)
     foot_tol: float = 0.01           # m, a foot point lies at most this far above the lowest road-side height near the step
-    foot_refits: int = 2             # times the road line is fitted again beyond the foot found (grazing rings)
+    foot_refits: int = 1             # times the road line is fitted again beyond the foot found (grazing rings)
     foot_gap_m: float = 0.2          # m, a road point this far before a low face point is not the foot (sparse lines; 0: off)
     foot_band_m: float = 0.1         # m, around a foot, road-level points this close (horizontally) are foot too
     score_min: float = 0.5           # 1, with a curb score, cells below it are no candidates...
@@ -64,6 +63,5 @@ class FeatureConfig:
                 "0 <= side_near < side_far (m) and height_min < height_max (m)")
         require(self.window_m > 0 and self.step_min < self.step_max and self.agree_min >= 1, "features",
                 "window_m > 0 m, step_min < step_max, agree_min >= 1")
-        require(len(self.step_scales) > 0 and min(self.step_scales) >= 1, "features", "step_scales >= 1")
         require(0 <= self.face_fraction < 1 and self.foot_tol > 0 and self.road_slope_max >= 0 and self.step_t >= 0,
                 "features", "0 <= face_fraction < 1, foot_tol > 0 m, road_slope_max >= 0, step_t >= 0")

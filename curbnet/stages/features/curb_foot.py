@@ -4,14 +4,14 @@ A ring that meets a curb at a shallow angle runs down the face over a metre or m
 height-step peak sits anywhere on it; the truth line (and what a planner needs) is the bottom
 edge. Real roads fall towards the gutter, so the lowest point near a step lies inside the road,
 not at the curb: the foot is where the profile leaves the road side's own line (see
-`feet_above_line`). Road-level points within foot_band_m of it join it, and so does the face's
+`find_feet`, `foot_points`). Road-level points within foot_band_m of it join it, and so does the face's
 lower part (below face_fraction of the step), which lies within a few cm of the bottom edge in
 XY even on a sloped face. Distances are horizontal, not arc: a swept face has collapsed to zero
 arc length (see ring_continuity.line_arc).
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -34,86 +34,109 @@ def _walk(p: np.ndarray, line: np.ndarray, start: np.ndarray, step: np.ndarray, 
     return jc, ok
 
 
-def feet_above_line(p: np.ndarray, u: np.ndarray, line: np.ndarray, peak: np.ndarray, road_after: np.ndarray,
-                    road: tuple[np.ndarray, np.ndarray, np.ndarray], step: np.ndarray, tol: np.ndarray,
-                    cfg: FeatureConfig, dense: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The feet (and lower faces) of the peaks: the bottom of the face, on the road's own line.
+class RoadLines(NamedTuple):
+    """The road side's line z = mean_z + beta (u - mean_u) of P peaks."""
+
+    mean_u: np.ndarray    # (P,) m
+    mean_z: np.ndarray    # (P,) m
+    beta: np.ndarray      # (P,) 1
+
+    def above(self, z: np.ndarray, u: np.ndarray, jc: np.ndarray) -> np.ndarray:
+        """(P, K) m, heights of entries jc (P, K) above their peak's road line."""
+        return z[jc] - (self.mean_z[:, None] + self.beta[:, None] * (u[jc] - self.mean_u[:, None]))
+
+
+def find_feet(p: np.ndarray, u: np.ndarray, line: np.ndarray, peak: np.ndarray, road_after: np.ndarray,
+              road: RoadLines, tol: np.ndarray, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The bottom of each peak's face, on the road's own line.
 
     Heights are read above the road side's line (`road_line.side_fit` of the peak's road window),
     so on a road that falls towards the gutter the foot is where the profile leaves that line,
-    not the lowest point near the step (which lies inside the road). From each peak the foot is
-    the first point towards the road side that is back within `tol` of the line (the peak itself
-    when it is); road-level points within foot_band_m of it join it, and so does the face up to
-    face_fraction of the step.
+    not the lowest point near the step (which lies inside the road). From each peak the walk goes
+    towards the road side to the first point within `tol` of the line, then (a peak can sit on the
+    road just before the face, where the far window holds all of the raised side) back towards the
+    raised side while the points stay on the line: the last of them is the foot.
 
     Parameters
     ----------
     p : (M, 3) float64 metres, sensor frame, points ordered along lines; u (M,) m arc from the
         line start; line (M,) line id
     peak : (P,) entries; road_after (P,) bool, the road side lies after the peak
-    road : (mean_u, mean_z, beta), each (P,): the road side's line z = mean_z + beta (u - mean_u)
-    step : (P,) m, the step; tol : (P,) m, how far above the line a foot may lie
-    dense : the lines are rings (a point every few cm): a face point beyond a gap locates the foot
-        too; along columns only a near point does (their next point is a ring gap away, often on
-        the sidewalk top, which a road line falling to the gutter makes look low)
+    tol : (P,) m, how far above the line a foot may lie
+
+    Returns
+    -------
+    foot : (P,) int64 entries (the peak where no point of the road side is on the line)
+    found : (P,) bool, a road-level point was found
+    """
+    z = p[:, 2]
+    k = np.arange(cfg.max_window_points)
+    down = np.where(road_after, 1, -1)                            # (P,) entry step towards the road
+    jc, ok = _walk(p, line, peak, down, k, cfg.side_far)          # (P, K) from the peak towards the road
+    hit = ok & (road.above(z, u, jc) <= tol[:, None])
+    found = hit.any(axis=1)
+    pid = np.arange(peak.size)
+    f = np.where(found, jc[pid, np.argmax(hit, axis=1)], peak)    # (P,) first road-level point
+    up, up_ok = _walk(p, line, f, -down, k, cfg.side_far)         # (P, K) from it towards the raised side
+    on_line = np.cumprod(up_ok & (road.above(z, u, up) <= tol[:, None]), axis=1).astype(bool)
+    last = np.maximum(on_line.sum(axis=1) - 1, 0)                 # (P,) walk step of the last road-level point
+    return np.where(found, up[pid, last], f), found
+
+
+def foot_points(p: np.ndarray, u: np.ndarray, line: np.ndarray, foot: np.ndarray, found: np.ndarray,
+                road_after: np.ndarray, road: RoadLines, step: np.ndarray, tol: np.ndarray, cfg: FeatureConfig,
+                dense: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each foot's points for the fits, and whether it locates the bottom edge.
+
+    Road-level points within foot_band_m of a foot join it, and so does the face up to
+    face_fraction of the step. On a sparse line (a column, a far ring) that jumps from the road to
+    a low face point more than foot_gap_m away, the face point is the foot (the edge lies nearer
+    it). The edge is *located* only where the next point towards the raised side is within
+    foot_gap_m, or (dense lines: rings) on the face below FACE_TOP of the step, since a vertical
+    face's points stand on the bottom edge in XY however far along the curb the ring reaches them.
+    Across a ring gap of a metre the curb lies anywhere in it; along columns the next point is a
+    ring gap away, often on the sidewalk top, which a road line falling to the gutter makes look
+    low, so there only a near point locates a foot.
+
+    Parameters
+    ----------
+    foot, found : (P,) from `find_feet`; road_after (P,) bool; step (P,) m; tol (P,) m
+    dense : the lines are rings (a point every few cm)
 
     Returns
     -------
     foot : (P,) int64, each peak's foot entry
-    located : (P,) bool, the next point towards the raised side lies within foot_gap_m (or low on the
-        face): the foot is the bottom edge, not just the last road point before a ring gap
+    located : (P,) bool, the foot is the bottom edge, not just the last road point before a gap
     entries, of_peak : (K,) int64 each, the foot and face entries and the peak (0..P-1) they belong to
     """
     m = p.shape[0]
-    mu, mz, beta = road
     z = p[:, 2]
-
-    def above(jc, rows):                # (Q, K) m, heights above the road lines of peaks `rows`
-        return z[jc] - (mz[rows, None] + beta[rows, None] * (u[jc] - mu[rows, None]))
-    pid = np.arange(peak.size)
+    pid = np.arange(foot.size)
     k = np.arange(cfg.max_window_points)
     down = np.where(road_after, 1, -1)                            # (P,) entry step towards the road
-    reach = cfg.side_far * max(cfg.step_scales)                   # m, the longest windows
-    jc, ok = _walk(p, line, peak, down, k, reach)                 # (P, K) from the peak towards the road
-    hit = ok & (above(jc, pid) <= tol[:, None])
-    found = hit.any(axis=1)
-    first = np.argmax(hit, axis=1)                                # (P,) walk step of the first road-level point
-    f = np.where(found, jc[pid, first], peak)                     # (P,) foot entries
-    # A peak can sit on the road just before the face (the step is largest once the far window
-    # holds all of the raised side): then walk towards the raised side while still on the road line.
-    up, up_ok = _walk(p, line, f, -down, k, reach)                # (P, K) from the foot towards the raised side
-    on_line = np.cumprod(up_ok & (above(up, pid) <= tol[:, None]), axis=1).astype(bool)
-    last = on_line.sum(axis=1) - 1                                # (P,) walk step of the last road-level point
-    f = np.where(found & (last > 0), up[pid, np.maximum(last, 0)], f)
-    first = np.where(found & (last > 0), 1, first)                # the point before it lies on the face
+    f = foot
     if cfg.foot_gap_m > 0:
-        # A sparse line (a column, a far ring) jumps from the road to the face: the curb's bottom
-        # edge lies between the two points, nearer the low face point than a road point far before it.
-        prev = np.clip(f - down, 0, m - 1)                        # (P,) the point after the foot, towards the peak
-        low = above(prev[:, None], pid)[:, 0] < cfg.face_fraction * step
-        gap = np.hypot(p[prev, 0] - p[f, 0], p[prev, 1] - p[f, 1]) > cfg.foot_gap_m
-        f = np.where(found & (first > 0) & low & gap, prev, f)
-    # The bottom edge is located only where the next point towards the raised side is near (or low
-    # on the face): across a ring gap of a metre the curb lies anywhere in it, and such a foot,
-    # a metre inside the road, would pull the fits off the curb.
+        nxt = np.clip(f - down, 0, m - 1)                         # (P,) the point after the foot, towards the raised side
+        low = road.above(z, u, nxt[:, None])[:, 0] < cfg.face_fraction * step
+        gap = np.hypot(p[nxt, 0] - p[f, 0], p[nxt, 1] - p[f, 1]) > cfg.foot_gap_m
+        f = np.where(found & (line[nxt] == line[f]) & low & gap, nxt, f)
     nxt = np.clip(f - down, 0, m - 1)                             # (P,) next entry towards the raised side
-    near_next = (line[nxt] == line[f]) & (np.hypot(p[nxt, 0] - p[f, 0], p[nxt, 1] - p[f, 1]) <= cfg.foot_gap_m)
-    # A point on the face (below FACE_TOP of the step) locates the edge too: a vertical face's points
-    # stand on the bottom edge in XY, however far along the curb the ring reaches them.
-    on_face = dense & (line[nxt] == line[f]) & (above(nxt[:, None], pid)[:, 0] < FACE_TOP * step)
-    located = near_next | on_face if cfg.foot_gap_m > 0 else np.ones(peak.size, dtype=bool)
+    same = line[nxt] == line[f]
+    near_next = same & (np.hypot(p[nxt, 0] - p[f, 0], p[nxt, 1] - p[f, 1]) <= cfg.foot_gap_m)
+    on_face = dense & same & (road.above(z, u, nxt[:, None])[:, 0] < FACE_TOP * step)
+    located = near_next | on_face if cfg.foot_gap_m > 0 else np.ones(f.size, dtype=bool)
     parts, owners = [f], [pid]
     if cfg.face_fraction > 0:
-        # From the foot back towards the peak and on up the face, while below face_fraction of the step.
-        wc, w_ok = _walk(p, line, f, -down, k, reach)
-        w_ok &= above(wc, pid) < (cfg.face_fraction * step)[:, None]
+        # From the foot on up the face, while below face_fraction of the step.
+        wc, w_ok = _walk(p, line, f, -down, k, cfg.side_far)
+        w_ok &= road.above(z, u, wc) < (cfg.face_fraction * step)[:, None]
         run = np.cumprod(w_ok, axis=1).astype(bool)
         parts.append(wc[run])
         owners.append(np.broadcast_to(pid[:, None], run.shape)[run])
     # Road-level neighbours within foot_band_m of each foot.
     j = f[:, None] + np.arange(-FOOT_NEIGHBOURS, FOOT_NEIGHBOURS + 1)[None, :]   # (P, 2n+1) entries
     jc2 = np.clip(j, 0, m - 1)
-    near = (j >= 0) & (j < m) & (line[jc2] == line[f][:, None]) & (above(jc2, pid) <= tol[:, None])
+    near = (j >= 0) & (j < m) & (line[jc2] == line[f][:, None]) & (road.above(z, u, jc2) <= tol[:, None])
     near &= np.hypot(p[jc2, 0] - p[f, 0][:, None], p[jc2, 1] - p[f, 1][:, None]) <= cfg.foot_band_m
     parts.append(jc2[near])
     owners.append(np.broadcast_to(pid[:, None], near.shape)[near])

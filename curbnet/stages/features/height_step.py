@@ -13,7 +13,7 @@ indices), so a road crown or cross-slope, which a fixed +-5-point window turns i
 - smoothness: the LOAM curvature |sum(X_j - X_i)| / (n |X_i|) over +-window_m is at least smoothness_min;
 - horizontal continuity at the peak (see ring_continuity).
 Each kept peak is a *crossing* of the line over a curb: the cells within band_m of it, its foot
-(the bottom of the face, `curb_foot.feet_above_line`) and lower face.
+(the bottom of the face, `curb_foot.find_feet`) and lower face.
 
 Speed: the step is needed at every entry, but a step below the lowest height limit (`floor`) can
 neither pass nor beat a step that does, so the limits, the level test and the peak search only
@@ -25,8 +25,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .curb_foot import feet_above_line
-from .line_windows import ScaleWindows, SideWindows, WindowEdges, prefix_sums, subset, thin_rows, window_rows, window_sum
+from .curb_foot import RoadLines, find_feet, foot_points
+from .line_windows import SideWindows, WindowEdges, prefix_sums, subset, thin_rows, window_rows, window_sum
 from .ring_continuity import line_arc
 from .road_line import LineSums, levels_off, line_noise, road_line_step, side_fit, sides_cover, step_limit
 
@@ -140,35 +140,25 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     bad = np.concatenate([[0], np.cumsum(same & ~pair_ok)]) if cfg.clean_windows else None   # (M,) bad gaps before entry i
     r_all = np.arange(m) if rows is None else rows              # (R,) entries of the windows
     n_r = r_all.shape[0]
-    # The road-line step at the first window scale for every entry; the longer scales only where
-    # it reaches scale_gate x the lowest limit (a smeared face already shows part of its step).
+    # The road-line step of every entry whose windows are filled.
     floor = cfg.height_min * (1.0 if scale is None else float(scale.min()))   # m
-    step, road_after = np.zeros(n_r), np.zeros(n_r, dtype=bool)   # (R,) m; the road side lies after the entry
-    se, grade = np.ones(n_r), np.zeros(n_r)                      # (R,) step std error per unit noise; road slope
-    which = np.zeros(n_r, dtype=np.int64)                        # (R,) index of the winning scale
-    scales = []
-    for i, k in enumerate(cfg.step_scales):
-        pos = None if i == 0 else np.flatnonzero(step >= cfg.scale_gate * floor)   # (S,) positions, or all
-        if pos is not None and pos.size == 0:
-            scales.append((pos, SideWindows(*(np.zeros(0, t) for t in (np.int64,) * 6 + (float,) * 4 + (bool,)))))
-            continue
-        wk_ = SideWindows.build(edges, cz, cfg, k, pos)         # windows of those positions
-        if bad is not None:
-            # No occlusion gap inside the windows: a step into a skipped car or pole is no curb.
-            wk_ = wk_._replace(enough=wk_.enough & (bad[np.maximum(wk_.a1 - 1, 0)] - bad[wk_.b0] == 0))
-        scales.append((pos, wk_))
-        e = subset(wk_.enough)                                  # entries with both windows filled
-        rl = road_line_step(sums, wk_.take(e), cfg)
-        if i == 0:
-            resid = (rl.resid, r_all if e is None else r_all[e])   # the noise is measured at the first scale
-        sel = np.arange(wk_.b0.shape[0]) if e is None else e    # indices into wk_
-        if pos is not None:
-            sel = pos[sel]                                      # positions in R
-        better = rl.step > step[sel]
-        sel = sel[better]
-        step[sel], road_after[sel], se[sel], grade[sel] = rl.step[better], rl.road_after[better], rl.se[better], rl.grade[better]
-        which[sel] = i
-    w = ScaleWindows(scales, which)                             # each entry's winning windows
+    w = SideWindows.build(edges, cz, cfg)                       # windows of the R entries
+    if bad is not None:
+        # No occlusion gap inside the windows: a step into a skipped car or pole is no curb.
+        w = w._replace(enough=w.enough & (bad[np.maximum(w.a1 - 1, 0)] - bad[w.b0] == 0))
+    e = subset(w.enough)                                        # entries with both windows filled
+    we = w.take(e)
+    ay = prefix_sums(np.abs(p[:, 1]))                           # (M+1,) m, prefix sums of |y|
+    outward = window_sum(ay, we.a0, we.a1) / we.na > window_sum(ay, we.b0, we.b1) / we.nb   # the after side lies outward
+    rl = road_line_step(sums, we, cfg, outward if cfg.outward_rise else None)
+    if e is None:
+        step, road_after, se, grade = rl.step, rl.road_after, rl.se, rl.grade   # (R,) each
+    else:
+        step, road_after = np.zeros(n_r), np.zeros(n_r, dtype=bool)   # (R,) m; the road side lies after the entry
+        se, grade = np.ones(n_r), np.zeros(n_r)                  # (R,) step std error per unit noise; road slope
+        step[e], road_after[e], se[e], grade[e] = rl.step, rl.road_after, rl.se, rl.grade
+    # The road-side fits' residual std of the entries with both windows filled, and those entries.
+    resid = (rl.resid[w.enough], r_all[w.enough]) if e is None else (rl.resid, r_all[e])
     if noise is None:
         line_sigma = line_noise(resid[0], line[resid[1]], n_lines)   # (L,) m
         noise = line_sigma[line]                               # (M,) m per entry
@@ -188,28 +178,18 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         lim = step_limit(se[q], noise[c], np.hypot(p[c, 0], p[c, 1]), cfg)
         if scale is not None:
             lim = lim * scale[c]
-        ok = np.ones(c.shape[0], dtype=bool)
-        for i, k in enumerate(cfg.step_scales):                 # each scale's own windows
-            g = which[q] == i
-            if not g.any():
-                continue
-            qg = q[g]
-            pos, win = scales[i]
-            at_win = qg if pos is None else np.searchsorted(pos, qg)   # positions in that scale's windows
-            if cfg.side_cover > 0:
-                ok[g] &= sides_cover(sums, win, at_win, cfg, k)
-            if cfg.level_ratio > 0:
-                ok[g] &= levels_off(sums, edges, win, at_win, road_after[qg], grade[qg], step[qg], cfg, k, qg)
+        ok = sides_cover(sums, w, q, cfg) if cfg.side_cover > 0 else np.ones(c.shape[0], dtype=bool)
+        if cfg.level_ratio > 0:
+            ok &= levels_off(sums, edges, w, q, road_after[q], grade[q], step[q], cfg)
         if c_raised is not None and cfg.raised_share > 0:
             wq = w.take(q)
             i0 = np.where(road_after[q], wq.b0, wq.a0)
             i1 = np.where(road_after[q], wq.b1, wq.a1)
             ok &= window_sum(c_raised, i0, i1) >= cfg.raised_share * np.maximum(i1 - i0, 1)
         return np.where(ok, lim, np.inf)
-    # One peak per crossing: a step is the largest within the longest windows (a gutter seen from
-    # the crown side 1-2 m before the face is the same curb).
-    far = cfg.side_far * max(cfg.step_scales)
-    peak = _peaks(delta, limit, (lambda e: edges.at(-far, at(e)), lambda e: edges.at(far, at(e))), floor, cfg)   # (P,) entries
+    # One peak per crossing: a step is the largest passing one within +-side_far (a gutter seen
+    # from the crown side 1-2 m before the face is the same curb).
+    peak = _peaks(delta, limit, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg)   # (P,) entries
     if peak.size and (cfg.height_std_min > 0 or cfg.smoothness_min > 0):
         # The paper's tests at the peaks (hi > lo always: the window holds the peak itself).
         lo = np.searchsorted(s, s[peak] - cfg.window_m, "left")
@@ -228,24 +208,26 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     # The ego road's curbs rise away from it (|y| grows from the road side to the raised side):
     # a step down beyond a sidewalk (to lower ground) or up onto a median's far side is no foot
     # of the ego road's curb.
-    ay = prefix_sums(np.abs(p[:, 1]))                           # (M+1,) m, prefix sums of |y|
     y_b = window_sum(ay, wk.b0, wk.b1) / wk.nb
     y_a = window_sum(ay, wk.a0, wk.a1) / wk.na
     rising = (y_a > y_b) != after if cfg.outward_rise else np.ones(peak.size, dtype=bool)
     i0, i1 = np.where(after, wk.a0, wk.b0), np.where(after, wk.a1, wk.b1)   # (P,) road window entries
     tol = np.maximum(cfg.foot_tol, cfg.foot_noise_k * noise[peak])      # (P,) m
-    far = cfg.side_far * np.asarray(cfg.step_scales, dtype=np.float64)[which[k]]   # (P,) m, the peak's window length
+    far = cfg.side_far                                          # m, the road window's length
     for refit in range(cfg.foot_refits + 1):
-        road = side_fit(sums, i0, i1, cfg.road_slope_max)
-        foot, located, f_ent, f_of = feet_above_line(p, sums.u, line, peak, after, (road.mean_u, road.mean_z, road.beta),
-                                                     delta[peak], tol, cfg, ring)
+        fit = side_fit(sums, i0, i1, cfg.road_slope_max)
+        road = RoadLines(fit.mean_u, fit.mean_z, fit.beta)
+        foot, found = find_feet(p, sums.u, line, peak, after, road, tol, cfg)
+        if refit == cfg.foot_refits:
+            break
         # A ring grazing a smeared face has its lower part inside the peak's road window, which
         # tilts the line up and stops the walk early: fit the road again beyond the foot found.
         sf = s[foot]
-        i0 = np.where(after, np.searchsorted(s, sf + cfg.side_near, "left"), np.searchsorted(s, sf - far, "left"))
-        i1 = np.where(after, np.searchsorted(s, sf + far, "left"), np.searchsorted(s, sf - cfg.side_near, "left"))
-        enough = i1 - i0 >= cfg.min_side_points
-        i0, i1 = np.where(enough, i0, np.where(after, wk.a0, wk.b0)), np.where(enough, i1, np.where(after, wk.a1, wk.b1))
+        j0 = np.where(after, np.searchsorted(s, sf + cfg.side_near, "left"), np.searchsorted(s, sf - far, "left"))
+        j1 = np.where(after, np.searchsorted(s, sf + far, "left"), np.searchsorted(s, sf - cfg.side_near, "left"))
+        enough = j1 - j0 >= cfg.min_side_points
+        i0, i1 = np.where(enough, j0, i0), np.where(enough, j1, i1)
+    foot, located, f_ent, f_of = foot_points(p, sums.u, line, foot, found, after, road, delta[peak], tol, cfg, ring)
     keep = (rising & located)[f_of]                              # feet only where the step rises outward
                                                                  # and the bottom edge is located
     f_ent, f_of = f_ent[keep], f_of[keep]

@@ -59,19 +59,19 @@ class WindowEdges:
 
 
 def window_rows(s: np.ndarray, ramp: np.ndarray, cfg: FeatureConfig) -> np.ndarray | None:
-    """(R,) entries that may hold min_side_points in both side windows at some scale; None: all.
+    """(R,) entries that may hold min_side_points in both side windows; None: all.
 
     A column across the rings holds a point every few tenths of a metre (none beyond ~20 m), so
     most of its entries have too few neighbours for any window and their steps are 0. Exact: with
     side_near above the ramp, entry i's after window starts past i, so it holds n points only if
-    entry i + n lies within the longest window (and likewise before i).
+    entry i + n lies within the window (and likewise before i).
     """
     m, n = s.shape[0], cfg.min_side_points
     if n < 1 or cfg.side_near <= m * 1e-9:
         return None
     if m <= 2 * n:
         return np.zeros(0, dtype=np.int64)
-    far = cfg.side_far * max(cfg.step_scales) + 1e-6            # m, the longest windows, with slack
+    far = cfg.side_far + 1e-6                                   # m, with slack
     ok = np.zeros(m, dtype=bool)
     mid = s[n:m - n]                                            # (M-2n,) m
     ok[n:m - n] = (ramp[2 * n:] < mid + far) & (ramp[:m - 2 * n] >= mid - far)
@@ -104,12 +104,10 @@ class SideWindows(NamedTuple):
     enough: np.ndarray    # (Q,) bool, both windows hold min_side_points
 
     @classmethod
-    def build(cls, edges: "WindowEdges", cz: np.ndarray, cfg: FeatureConfig, k: float = 1.0,
-              sub: np.ndarray | None = None) -> "SideWindows":
-        """The windows of the entries `edges` was made for (or of its positions sub), side_far
-        stretched k times; cz (M+1,) prefix sums of z."""
-        b0, b1 = edges.at(-cfg.side_far * k, sub), edges.at(-cfg.side_near, sub)
-        a0, a1 = edges.at(cfg.side_near, sub), edges.at(cfg.side_far * k, sub)
+    def build(cls, edges: "WindowEdges", cz: np.ndarray, cfg: FeatureConfig) -> "SideWindows":
+        """The windows of the entries `edges` was made for; cz (M+1,) prefix sums of z."""
+        b0, b1 = edges.at(-cfg.side_far), edges.at(-cfg.side_near)
+        a0, a1 = edges.at(cfg.side_near), edges.at(cfg.side_far)
         nb, na = b1 - b0, a1 - a0
         enough = (nb >= cfg.min_side_points) & (na >= cfg.min_side_points)
         nb, na = np.maximum(nb, 1), np.maximum(na, 1)
@@ -121,35 +119,6 @@ class SideWindows(NamedTuple):
         return self if sub is None else SideWindows(*(v[sub] for v in self))
 
 
-
-class ScaleWindows:
-    """Side windows at several scales: the first for every entry, the others for subsets of them.
-
-    scales[i] is (positions (S_i,) sorted, or None for all; SideWindows of those positions);
-    `which` (R,) the scale each entry's step came from. `take(q)` gives every position its own.
-    """
-
-    def __init__(self, scales: list, which: np.ndarray):
-        self.scales, self.which = scales, which
-
-    def take(self, q: np.ndarray) -> SideWindows:
-        """SideWindows of positions q (Q,), each from its winning scale."""
-        out = self.scales[0][1].take(q)
-        for i in range(1, len(self.scales)):
-            g = np.flatnonzero(self.which[q] == i)
-            if g.size == 0:
-                continue
-            pos, win = self.scales[i]
-            got = win.take(np.searchsorted(pos, q[g]))
-            out = SideWindows(*(_put(v, g, gv) for v, gv in zip(out, got)))
-        return out
-
-
-def _put(v: np.ndarray, g: np.ndarray, gv: np.ndarray) -> np.ndarray:
-    """A copy of v with v[g] = gv."""
-    v = v.copy()
-    v[g] = gv
-    return v
 
 
 def subset(mask: np.ndarray) -> np.ndarray | None:

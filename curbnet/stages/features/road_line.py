@@ -112,8 +112,15 @@ class RoadLineStep(NamedTuple):
     grade: np.ndarray       # (Q,) 1, the road side's slope going towards the raised side
 
 
-def road_line_step(sums: LineSums, w: SideWindows, cfg: FeatureConfig) -> RoadLineStep:
-    """Both orientations of the road-line step at the entries of the side windows w."""
+def road_line_step(sums: LineSums, w: SideWindows, cfg: FeatureConfig, outward_after: np.ndarray | None = None
+                   ) -> RoadLineStep:
+    """Both orientations of the road-line step at the entries of the side windows w.
+
+    outward_after : optional (Q,) bool, the after window lies farther from the ego (mean |y|). A
+        road falling to a gutter, seen from the crown side 1-2 m before it, reads as a step too,
+        raised towards the ego; the ego road's curbs rise away from it, so a step that rises
+        towards the ego counts inward_weight times its height when the orientations compete.
+    """
     fb = side_fit(sums, w.b0, w.b1, cfg.road_slope_max)
     fa = side_fit(sums, w.a0, w.a1, cfg.road_slope_max)
     du = fa.mean_u - fb.mean_u                                  # (Q,) m, window centres apart
@@ -125,6 +132,9 @@ def road_line_step(sums: LineSums, w: SideWindows, cfg: FeatureConfig) -> RoadLi
     sa, sb = np.abs(fa.beta), np.abs(fb.beta)
     up_after = np.where(sb <= sa + cfg.road_flatter, up_after, -np.inf)
     up_before = np.where(sa <= sb + cfg.road_flatter, up_before, -np.inf)
+    if outward_after is not None and cfg.inward_weight != 1:
+        up_after = np.where(outward_after | (up_after < 0), up_after, cfg.inward_weight * up_after)
+        up_before = np.where(~outward_after | (up_before < 0), up_before, cfg.inward_weight * up_before)
     road_after = up_before > up_after
     step = np.where(w.enough, np.maximum(up_after, up_before), 0.0)
     inv_n = 1.0 / fa.n + 1.0 / fb.n
@@ -147,8 +157,7 @@ def step_limit(se: np.ndarray, noise: np.ndarray, rng_m: np.ndarray, cfg: Featur
 
 
 def levels_off(sums: LineSums, edges, w: SideWindows, pos: np.ndarray, road_after: np.ndarray,
-               grade: np.ndarray, step: np.ndarray, cfg: FeatureConfig, k: float = 1.0,
-               edge_pos: np.ndarray | None = None) -> np.ndarray:
+               grade: np.ndarray, step: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
     """(Q,) bool: beyond the raised side window the surface stops rising (a curb rises once).
 
     A road whose grade increases (a San Francisco street turning uphill) reads as a step above
@@ -161,18 +170,15 @@ def levels_off(sums: LineSums, edges, w: SideWindows, pos: np.ndarray, road_afte
     An outer window with fewer than min_side_points passes only with level_needs_outer off.
 
     edges : line_windows.WindowEdges of the windows' entries; w their SideWindows; pos (Q,)
-    positions among them; road_after, grade (1, towards the raised side), step (m): (Q,) each;
-    k the windows' scale (side_far stretched k times); edge_pos (Q,) the same entries' positions
-    among those of `edges` (default pos).
+    positions among them; road_after, grade (1, towards the raised side), step (m): (Q,) each.
     """
-    far = cfg.side_far * k
+    far = cfg.side_far
     wp = w.take(pos)
     # The raised side's window, and the one beyond it (as long, adjoining it).
     i0 = np.where(road_after, wp.b0, wp.a0)
     i1 = np.where(road_after, wp.b1, wp.a1)
-    ep = pos if edge_pos is None else edge_pos
-    o0 = np.where(road_after, edges.at(-2 * far, ep), wp.a1)
-    o1 = np.where(road_after, wp.b0, edges.at(2 * far, ep))
+    o0 = np.where(road_after, edges.at(-2 * far, pos), wp.a1)
+    o1 = np.where(road_after, wp.b0, edges.at(2 * far, pos))
     n_in, n_out = np.maximum(i1 - i0, 1), np.maximum(o1 - o0, 1)
     z_in, z_out = window_sum(sums.cz, i0, i1) / n_in, window_sum(sums.cz, o0, o1) / n_out
     u_in, u_out = window_sum(sums.cu, i0, i1) / n_in, window_sum(sums.cu, o0, o1) / n_out
@@ -181,7 +187,7 @@ def levels_off(sums: LineSums, edges, w: SideWindows, pos: np.ndarray, road_afte
     return np.where(o1 - o0 < cfg.min_side_points, not cfg.level_needs_outer, flat)
 
 
-def sides_cover(sums: LineSums, w: SideWindows, pos: np.ndarray, cfg: FeatureConfig, k: float = 1.0) -> np.ndarray:
+def sides_cover(sums: LineSums, w: SideWindows, pos: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
     """(Q,) bool: both side windows of entries pos hold points over at least side_cover of their length.
 
     A ring that ends at a car's bumper (its lowest points often labelled road) shows a few raised
@@ -190,7 +196,7 @@ def sides_cover(sums: LineSums, w: SideWindows, pos: np.ndarray, cfg: FeatureCon
     """
     wp = w.take(pos)
     m = sums.u.shape[0]
-    need = cfg.side_cover * (cfg.side_far * k - cfg.side_near)  # m
+    need = cfg.side_cover * (cfg.side_far - cfg.side_near)     # m
     span_b = sums.u[np.clip(wp.b1 - 1, 0, m - 1)] - sums.u[np.clip(wp.b0, 0, m - 1)]
     span_a = sums.u[np.clip(wp.a1 - 1, 0, m - 1)] - sums.u[np.clip(wp.a0, 0, m - 1)]
     return (span_b >= need) & (span_a >= need)
