@@ -40,7 +40,7 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   step_max: 0.4  # m
   jump_max: 4.0  # m, ...and at most this long is a curb step, not an occlusion
   clean_windows: false  # true: side windows may hold no occlusion gap (fewer false steps at cars)
-  band_at_foot: false  # the band_m band is centred on each crossing's foot (else its peak)
+  band_at_foot: true  # the band_m band is centred on each crossing's foot (else its peak)
   max_window_points: 96  # points, +-window_m windows are cut to this many (near the sensor)
   agree_m: 2.0  # m, crossings (feet, XY) this close are a crossing's neighbours (agreement.py; 0: off)
   agree_min: 3  # crossings, at least this many neighbours, itself included...
@@ -55,7 +55,7 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   step_t: 3.0  # 1, the step must exceed this many standard errors of the line's noise
   level_ratio: 0.5  # 1, beyond the raised side the surface may rise at most this x the step more than the road's grade (road_line.levels_off; 0: off)
   level_needs_outer: false  # the level test needs points beyond the raised side (else it passes)
-  raised_share: 0.0  # 1, the raised side window must hold this share of raised classes (Sidewalk, Ground) when the caller passes them (0: off)
+  raised_share: 0.5  # 1, the raised side window holds at least this share of raised classes (Sidewalk, Ground), the road side this share of others (road): the classes agree with the step (0: off)
   side_cover: 0.5  # 1, both side windows must hold points over this share of their length (0: off)
   foot_noise_k: 2.0  # 1, a foot lies within max(foot_tol, this x the line's noise) of the road line
   outward_rise: true  # feet (the points fitted) only where the step rises away from the ego (|y| grows)

@@ -250,3 +250,23 @@ def test_step_jumps_match_the_whole_array_form():
     length = np.bincount(run[brk], dxy[brk], run[-1] + 1)
     ok = (np.abs(net) >= cfg.step_min) & (np.abs(net) <= cfg.step_max) & (length <= cfg.jump_max)
     assert np.array_equal(step_jumps(brk, dxy, dz, cfg), brk & ok[np.maximum(run, 0)])
+
+
+def test_classes_must_agree_with_the_step(monkeypatch):
+    # With classes, the raised side must be mostly sidewalk / ground and the road side mostly road:
+    # a 15 cm step between two road-labelled surfaces (a car's shadow, a road bump) is no curb.
+    from curbnet.stages.features import height_step, line_candidates
+    y = np.arange(2.0, 9.0, 0.05)
+    p = np.column_stack([np.full(y.size, 10.0), y, np.where(y < 5.0, 0.0, 0.15)])
+    zero = np.zeros(y.size, np.int64)
+    cfg = FeatureConfig(raised_share=0.5)
+    walk = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0).masks(y.size)[1]
+    assert walk.any() and np.all(np.abs(p[walk, 1] - 5.0) < 0.15)
+    assert not line_candidates(p, zero, zero, 1856, False, cfg, raised=np.zeros(y.size, bool)).peak.size
+    assert not line_candidates(p, zero, zero, 1856, False, cfg, raised=np.ones(y.size, bool)).peak.size
+    # The work is bounded to the class edges; computing every entry finds the same crossings.
+    everywhere = lambda edges, raised, far: np.ones(raised.shape[0], dtype=bool)   # noqa: E731
+    bounded = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0)
+    monkeypatch.setattr(height_step, "class_edges", everywhere)
+    whole = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0)
+    assert np.array_equal(bounded.peak, whole.peak) and np.array_equal(bounded.entries, whole.entries)

@@ -27,7 +27,7 @@ class FeatureConfig:
     step_max: float = 0.4            # m
     jump_max: float = 4.0            # m, ...and at most this long is a curb step, not an occlusion
     clean_windows: bool = False      # true: side windows may hold no occlusion gap (fewer false steps at cars)
-    band_at_foot: bool = False       # the band_m band is centred on each crossing's foot (else its peak)
+    band_at_foot: bool = True        # the band_m band is centred on each crossing's foot (else its peak)
     max_window_points: int = 96      # points, +-window_m windows are cut to this many (near the sensor)
     agree_m: float = 2.0             # m, crossings (feet, XY) this close are a crossing's neighbours (agreement.py; 0: off)
     agree_min: int = 3               # crossings, at least this many neighbours, itself included...
@@ -43,7 +43,7 @@ class FeatureConfig:
     level_ratio: float = 0.5         # 1, beyond the raised side the surface may rise at most this x the step more
                                      # than the road's grade (road_line.levels_off; 0: off)
     level_needs_outer: bool = False   # the level test needs points beyond the raised side (else it passes)
-    raised_share: float = 0.0        # 1, the raised side window must hold this share of raised classes (Sidewalk,
+    raised_share: float = 0.5        # 1, the raised side window must hold this share of raised classes (Sidewalk,
                                      # Ground) when the caller passes them (0: off)
     side_cover: float = 0.5          # 1, both side windows must hold points over this share of their length (0: off)
     foot_noise_k: float = 2.0        # 1, a foot lies within max(foot_tol, this x the line's noise) of the road line

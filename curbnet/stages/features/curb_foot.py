@@ -20,6 +20,8 @@ if TYPE_CHECKING:
 
 FOOT_NEIGHBOURS = 8  # line entries either side of a foot searched for its road-level neighbours
 FACE_TOP = 0.8       # 1, a point below this share of the step above the road line is on the face, not the top
+FACE_REACH_M = 0.5   # m, the lower face lies this close (XY) to its foot: a ring crossing a 5 cm wide face
+                     # at 3 deg runs through its lower fifth in 0.2 m
 
 
 def _walk(p: np.ndarray, line: np.ndarray, start: np.ndarray, step: np.ndarray, k: np.ndarray,
@@ -127,8 +129,9 @@ def foot_points(p: np.ndarray, u: np.ndarray, line: np.ndarray, foot: np.ndarray
     located = near_next | on_face if cfg.foot_gap_m > 0 else np.ones(f.size, dtype=bool)
     parts, owners = [f], [pid]
     if cfg.face_fraction > 0:
-        # From the foot on up the face, while below face_fraction of the step.
-        wc, w_ok = _walk(p, line, f, -down, k, cfg.side_far)
+        # From the foot on up the face, while below face_fraction of the step, and no farther
+        # than FACE_REACH_M: beyond it a line still "below" the road line runs along the raised side.
+        wc, w_ok = _walk(p, line, f, -down, k, FACE_REACH_M)
         w_ok &= road.above(z, u, wc) < (cfg.face_fraction * step)[:, None]
         run = np.cumprod(w_ok, axis=1).astype(bool)
         parts.append(wc[run])

@@ -33,6 +33,8 @@ from .road_line import LineSums, levels_off, line_noise, road_line_step, side_fi
 if TYPE_CHECKING:
     from .config import FeatureConfig
 
+NOISE_SPACING_M = 0.25  # m, with classes a line's noise is measured at entries this far apart (all of its road)
+
 
 
 class LineCrossings(NamedTuple):
@@ -74,6 +76,25 @@ def window_stats(p: np.ndarray, lo: np.ndarray, hi: np.ndarray, cap: int):
     diff = np.where(inside[..., None], q - centre[:, None], 0).sum(axis=1)
     smooth = np.linalg.norm(diff, axis=1) / (n * np.maximum(np.linalg.norm(centre, axis=1), 1e-3))
     return zr, std, smooth
+
+
+def sampled_resid(edges: WindowEdges, s: np.ndarray, sums: LineSums, cz: np.ndarray, cfg: FeatureConfig
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The before windows' fit residual std (m) at entries every NOISE_SPACING_M of arc with both
+    windows filled, and those entries: (Q,) each."""
+    rows = thin_rows(s, NOISE_SPACING_M)
+    rows = np.arange(s.shape[0]) if rows is None else rows
+    w = SideWindows.build(edges.restrict(rows), cz, cfg)
+    k = np.flatnonzero(w.enough)
+    return side_fit(sums, w.b0[k], w.b1[k], cfg.road_slope_max).resid, rows[k]
+
+
+def class_edges(edges: WindowEdges, raised: np.ndarray, far: float) -> np.ndarray:
+    """(M,) bool, entries with both a raised-class and an other entry of their line within +-far (m)."""
+    c = prefix_sums(raised.astype(np.float64))                  # (M+1,)
+    i0, i1 = edges.at(-far), edges.at(far)                      # (M,) window entries [i0, i1)
+    n_up = window_sum(c, i0, i1)
+    return (n_up > 0) & (n_up < i1 - i0)
 
 
 def _peaks(delta: np.ndarray, limit, half: tuple, floor: float, cfg: FeatureConfig) -> np.ndarray:
@@ -130,6 +151,13 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     # Rings are dense (nearly every entry holds both windows); columns are not. Near rings hold a
     # point every 1-2 cm: the step is evaluated every eval_spacing_m (the windows still sum every point).
     rows = thin_rows(s, cfg.eval_spacing_m) if ring else window_rows(s, edges.ramp, cfg)   # (R,) entries; None: all
+    line_edges = edges                                          # every entry's (for the noise)
+    bounded = raised is not None and cfg.raised_share > 0
+    if bounded:
+        # With classes, a step can only pass where both kinds lie within side_far: the work is
+        # bounded by the class edges, not by the road's area (a wide road holds most cells).
+        near = class_edges(edges, raised, cfg.side_far)          # (M,) bool
+        rows = np.flatnonzero(near) if rows is None else rows[near[rows]]
     if rows is not None:
         if rows.size == 0:
             return none
@@ -159,6 +187,9 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         step[e], road_after[e], se[e], grade[e] = rl.step, rl.road_after, rl.se, rl.grade
     # The road-side fits' residual std of the entries with both windows filled, and those entries.
     resid = (rl.resid[w.enough], r_all[w.enough]) if e is None else (rl.resid, r_all[e])
+    if noise is None and bounded:
+        # The noise is the line's, not its class edges' (where windows span the face).
+        resid = sampled_resid(line_edges, s, sums, cz, cfg)
     if noise is None:
         line_sigma = line_noise(resid[0], line[resid[1]], n_lines)   # (L,) m
         noise = line_sigma[line]                               # (M,) m per entry
@@ -182,10 +213,15 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         if cfg.level_ratio > 0:
             ok &= levels_off(sums, edges, w, q, road_after[q], grade[q], step[q], cfg)
         if c_raised is not None and cfg.raised_share > 0:
+            # The classes agree with the step: the raised side is mostly sidewalk / ground, the
+            # road side mostly road (on-road cells that are not raised classes are drivable).
             wq = w.take(q)
-            i0 = np.where(road_after[q], wq.b0, wq.a0)
-            i1 = np.where(road_after[q], wq.b1, wq.a1)
-            ok &= window_sum(c_raised, i0, i1) >= cfg.raised_share * np.maximum(i1 - i0, 1)
+            after = road_after[q]
+            r0, r1 = np.where(after, wq.b0, wq.a0), np.where(after, wq.b1, wq.a1)   # raised side window
+            d0, d1 = np.where(after, wq.a0, wq.b0), np.where(after, wq.a1, wq.b1)   # road side window
+            n_r, n_d = np.maximum(r1 - r0, 1), np.maximum(d1 - d0, 1)
+            ok &= window_sum(c_raised, r0, r1) >= cfg.raised_share * n_r
+            ok &= n_d - window_sum(c_raised, d0, d1) >= cfg.raised_share * n_d
         return np.where(ok, lim, np.inf)
     # One peak per crossing: a step is the largest passing one within +-side_far (a gutter seen
     # from the crown side 1-2 m before the face is the same curb).
