@@ -89,8 +89,8 @@ fitting:  # FitConfig (curbnet.stages.fitting)
   min_extent: 2.0  # m, inliers must span at least this much in x
   max_reach_gap: 30.0  # m, some inlier lies within this |x| of the ego (a quadratic from points far behind or ahead only extrapolates badly to the ego)
   max_behind: 30.0  # m, the inliers reach at least to x = -max_behind: a curb seen only behind (often a corner's) says little about the road ahead
-  curvature_std: 0.0005  # 1/m, zero-mean prior std of a in the final refit, so short far stretches do not bend the fit (0: off)
-  slope_std: 0.05  # 1, prior std of b (the curb's angle to the heading) in the final refit (0: off)
+  curvature_std: 0.001  # 1/m, zero-mean prior std of a in the final refit, so short far stretches do not bend the fit (0: off)
+  slope_std: 0.1  # 1, prior std of b (the curb's angle to the heading) in the final refit (0: off)
   max_curvature: 0.03  # 1/m, |a| above this (radius < ~17 m) is implausible
   max_slope: 0.35  # 1, |b| above this (19 deg to the heading) is not the ego road
   max_points: 1000  # points scored per hypothesis; more are subsampled (seeded)

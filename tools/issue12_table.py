@@ -10,6 +10,8 @@ Rows (thresholds were chosen on the TUNING rows only):
   the slow tests assert), tuning seeds (100, 101) and generalization seeds (>= 70000, and the
   `random` scenario, whose scene parameters are all drawn).
 Columns: point precision / recall / F1 and tolerance precision / recall at 0.15 m within 30 m
+(on 002 also `seq tolP`: the detections within 0.15 m of the truth of any frame of the part, in
+the world frame; see `sequence_precision`)
 (`curbnet.metrics.ScoreBoard`, truth by `curbnet.truth.curb_truth` on real data, exact on simulated);
 on real data the side-frames that show a curb stretch (SIDE_MIN_POINTS truth points within 30 m on
 one side, spanning SIDE_MIN_SPAN m in x) and the share of them with a fit on that side whose mean
@@ -82,6 +84,17 @@ def side_frames(scan, truth: np.ndarray, r, max_lateral: float) -> list[dict]:
     return out
 
 
+def sequence_precision(truth: list[np.ndarray], pred: list[np.ndarray], tol: float = 0.15) -> float:
+    """Share of the detections (world frame, from the poses) within tol (m, XY) of a truth point of
+    *any* frame of the part: the truth rule marks a curb only where a ring shows a clean
+    road-to-raised transition with both windows filled, so a curb seen past a parked car in one
+    frame is truth only in the frames that see it clearly. Lists of (N, 3) m per frame."""
+    t, p = np.concatenate(truth), np.concatenate(pred)
+    if len(p) == 0 or len(t) == 0:
+        return float("nan")
+    return float(np.mean(cKDTree(t[:, :2]).query(p[:, :2])[0] <= tol))
+
+
 def fit_share(sides: list[dict], n_min: int, span_min: float) -> tuple[int, int, float]:
     """(stretches, of them fitted within FIT_TOL_M, mean error of the fitted ones)."""
     sel = [s for s in sides if s["points"] >= n_min and s["span"] >= span_min]
@@ -99,16 +112,21 @@ def real_rows(cfg: DetectorConfig, data: Path) -> list[dict]:
         boards = {k: ScoreBoard() for k in ("00-49 (tuning)", "50-79 (test)", "all 76")}
         sides = {k: [] for k in boards}
         ms = []
+        world = {k: ([], []) for k in boards}                  # world-frame truth and detections per part
         for scan in load_sequence(seq_dir):
             truth = curb_truth(scan)
             r = det.process(scan)
             ms.append(sum(v for k, v in r.timings.items() if k != "registration"))
             part = "00-49 (tuning)" if int(scan.name) < 50 else "50-79 (test)"
+            cells = scored_cells(scan)
             for k in (part, "all 76"):
-                boards[k].add(r.curb, truth, scan.xyz, scored_cells(scan))
+                boards[k].add(r.curb, truth, scan.xyz, cells)
                 sides[k] += side_frames(scan, truth, r, cfg.fitting.max_lateral)
+                for lst, m in zip(world[k], (truth & cells, r.curb & cells)):
+                    lst.append(scan.xyz[m].astype(np.float64) @ scan.pose[:3, :3].T + scan.pose[:3, 3])
         for k, b in boards.items():
-            rows.append({"data": f"PandaSet 002 {k}", **b.scores(), "sides": sides[k], "ms": float(np.median(ms))})
+            rows.append({"data": f"PandaSet 002 {k}", **b.scores(), "sides": sides[k], "ms": float(np.median(ms)),
+                         "seq_tol_precision": sequence_precision(*world[k])})
     kitti = data / "semantickitti"
     if (kitti / "000000.bin").is_file():
         from curbnet.io.kitti import read_kitti
@@ -179,7 +197,8 @@ def print_table(real: list[dict], sims: dict[str, list[dict]]) -> None:
         nl, okl, meanl = fit_share(r["sides"], LOOSE_MIN_POINTS, LOOSE_MIN_SPAN)
         print(f"{r['data']:40s} {fmt(r['precision']):>6s} {fmt(r['recall']):>6s} {fmt(r['f1']):>6s} "
               f"{fmt(r['tol_precision']):>6s} {fmt(r['tol_recall']):>6s} {r['truth_points']:>6d} {r['pred_points']:>6d}  "
-              f"{ok}/{n} (mean err {fmt(mean, 2)} m)   ({okl}/{nl}, {fmt(meanl, 2)} m)")
+              f"{ok}/{n} (mean err {fmt(mean, 2)} m)   ({okl}/{nl}, {fmt(meanl, 2)} m)"
+              + (f"   seq tolP {fmt(r['seq_tol_precision'])}" if "seq_tol_precision" in r else ""))
     ms = [r["ms"] for r in real if "ms" in r]
     if ms:
         print(f"median geometric ms/frame on 002 (registration excluded, 1 process, shared machine): {ms[0]:.1f}")

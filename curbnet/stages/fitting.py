@@ -28,8 +28,8 @@ class FitConfig:
                                   # points far behind or ahead only extrapolates badly to the ego)
     max_behind: float = 30.0       # m, the inliers reach at least to x = -max_behind: a curb seen only
                                   # behind (often a corner's) says little about the road ahead
-    curvature_std: float = 0.0005  # 1/m, prior std of a in the final refit (0: off)
-    slope_std: float = 0.05        # 1, prior std of b (the curb's angle to the heading) in the final refit (0: off)
+    curvature_std: float = 0.001   # 1/m, prior std of a in the final refit (0: off)
+    slope_std: float = 0.1         # 1, prior std of b (the curb's angle to the heading) in the final refit (0: off)
     max_curvature: float = 0.03   # 1/m, |a| above this (radius < ~17 m) is implausible
     max_slope: float = 0.35       # 1, |b| above this (19 deg to the heading) is not the ego road
     max_points: int = 1000        # points scored per hypothesis; more are subsampled (seeded)
