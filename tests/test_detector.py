@@ -194,7 +194,9 @@ def _sim_errors(scenario, frames=20, seed=0):
 # leave only short gaps, the rings cross the curb a few times and too few points support a fit of
 # that frame; the track coasts through them while those points still lie on its curve
 # (TrackConfig.max_coast). Seed 2 has a stretch where the fits take a line 0.3-0.5 m off the curb.
-SIM_LEVELS = {"straight": ((0,), 0.95, 0.9, 0.95, 0.9), "curve": ((0,), 0.95, 0.9, 0.95, 0.9),
+# Issue 12 (measured with its detector, tools/issue12_table.py): straight and curve seed 0, 100 % of
+# the visible side-frames fitted and 100 % of the fits within 0.15 m; asserted at issue 4's 98 %.
+SIM_LEVELS = {"straight": ((0,), 0.95, 0.98, 0.95, 0.9), "curve": ((0,), 0.95, 0.98, 0.95, 0.9),
               "parked-cars": ((0, 1, 2, 3), 0.7, 0.85, 0.85, 0.85)}
 
 
