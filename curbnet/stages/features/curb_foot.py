@@ -2,15 +2,16 @@
 
 A ring that meets a curb at a shallow angle runs down the face over a metre or more, so a
 height-step peak sits anywhere on it; the truth line (and what a planner needs) is the bottom
-edge. From each peak the foot is the first point towards the low side that is back within
-foot_tol of the lowest height there; road-level points within foot_band_m of it join it, and so
-does the face's lower part (below face_fraction of the step), which lies within a few cm of the
-bottom edge in XY even on a sloped face. Distances are horizontal, not arc: a swept face has
-collapsed to zero arc length (see ring_continuity.line_arc).
+edge. Real roads fall towards the gutter, so the lowest point near a step lies inside the road,
+not at the curb: the foot is where the profile leaves the road side's own line (see
+`find_feet`, `foot_points`). Road-level points within foot_band_m of it join it, and so does the face's
+lower part (below face_fraction of the step), which lies within a few cm of the bottom edge in
+XY even on a sloped face. Distances are horizontal, not arc: a swept face has collapsed to zero
+arc length (see ring_continuity.line_arc).
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -18,6 +19,9 @@ if TYPE_CHECKING:
     from .config import FeatureConfig
 
 FOOT_NEIGHBOURS = 8  # line entries either side of a foot searched for its road-level neighbours
+FACE_TOP = 0.8       # 1, a point below this share of the step above the road line is on the face, not the top
+FACE_REACH_M = 0.5   # m, the lower face lies this close (XY) to its foot: a ring crossing a 5 cm wide face
+                     # at 3 deg runs through its lower fifth in 0.2 m
 
 
 def _walk(p: np.ndarray, line: np.ndarray, start: np.ndarray, step: np.ndarray, k: np.ndarray,
@@ -32,53 +36,111 @@ def _walk(p: np.ndarray, line: np.ndarray, start: np.ndarray, step: np.ndarray, 
     return jc, ok
 
 
-def feet(p: np.ndarray, line: np.ndarray, peak: np.ndarray, after: np.ndarray,
-         outer_high: np.ndarray | None, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
-    """The feet (and lower faces) of the peaks along lines.
+class RoadLines(NamedTuple):
+    """The road side's line z = mean_z + beta (u - mean_u) of P peaks."""
+
+    mean_u: np.ndarray    # (P,) m
+    mean_z: np.ndarray    # (P,) m
+    beta: np.ndarray      # (P,) 1
+
+    def above(self, z: np.ndarray, u: np.ndarray, jc: np.ndarray) -> np.ndarray:
+        """(P, K) m, heights of entries jc (P, K) above their peak's road line."""
+        return z[jc] - (self.mean_z[:, None] + self.beta[:, None] * (u[jc] - self.mean_u[:, None]))
+
+
+def find_feet(p: np.ndarray, u: np.ndarray, line: np.ndarray, peak: np.ndarray, road_after: np.ndarray,
+              road: RoadLines, tol: np.ndarray, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The bottom of each peak's face, on the road's own line.
+
+    Heights are read above the road side's line (`road_line.side_fit` of the peak's road window),
+    so on a road that falls towards the gutter the foot is where the profile leaves that line,
+    not the lowest point near the step (which lies inside the road). From each peak the walk goes
+    towards the road side to the first point within `tol` of the line, then (a peak can sit on the
+    road just before the face, where the far window holds all of the raised side) back towards the
+    raised side while the points stay on the line: the last of them is the foot.
 
     Parameters
     ----------
-    p : (M, 3) float64 metres, sensor frame, points ordered along lines; line (M,) line id
-    peak : (P,) entries of the height-step peaks
-    after : (P,) bool, the low (road) side lies after the peak along the line
-    outer_high : optional (P,) bool, the high side lies farther from the ego (|y|) than the low one
+    p : (M, 3) float64 metres, sensor frame, points ordered along lines; u (M,) m arc from the
+        line start; line (M,) line id
+    peak : (P,) entries; road_after (P,) bool, the road side lies after the peak
+    tol : (P,) m, how far above the line a foot may lie
 
     Returns
     -------
-    foot, face : (M,) bool each
+    foot : (P,) int64 entries (the peak where no point of the road side is on the line)
+    found : (P,) bool, a road-level point was found
+    """
+    z = p[:, 2]
+    k = np.arange(cfg.max_window_points)
+    down = np.where(road_after, 1, -1)                            # (P,) entry step towards the road
+    jc, ok = _walk(p, line, peak, down, k, cfg.side_far)          # (P, K) from the peak towards the road
+    hit = ok & (road.above(z, u, jc) <= tol[:, None])
+    found = hit.any(axis=1)
+    pid = np.arange(peak.size)
+    f = np.where(found, jc[pid, np.argmax(hit, axis=1)], peak)    # (P,) first road-level point
+    up, up_ok = _walk(p, line, f, -down, k, cfg.side_far)         # (P, K) from it towards the raised side
+    on_line = np.cumprod(up_ok & (road.above(z, u, up) <= tol[:, None]), axis=1).astype(bool)
+    last = np.maximum(on_line.sum(axis=1) - 1, 0)                 # (P,) walk step of the last road-level point
+    return np.where(found, up[pid, last], f), found
+
+
+def foot_points(p: np.ndarray, u: np.ndarray, line: np.ndarray, foot: np.ndarray, found: np.ndarray,
+                road_after: np.ndarray, road: RoadLines, step: np.ndarray, tol: np.ndarray, cfg: FeatureConfig,
+                dense: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each foot's points for the fits, and whether it locates the bottom edge.
+
+    Road-level points within foot_band_m of a foot join it, and so does the face up to
+    face_fraction of the step. On a sparse line (a column, a far ring) that jumps from the road to
+    a low face point more than foot_gap_m away, the face point is the foot (the edge lies nearer
+    it). The edge is *located* only where the next point towards the raised side is within
+    foot_gap_m, or (dense lines: rings) on the face below FACE_TOP of the step, since a vertical
+    face's points stand on the bottom edge in XY however far along the curb the ring reaches them.
+    Across a ring gap of a metre the curb lies anywhere in it; along columns the next point is a
+    ring gap away, often on the sidewalk top, which a road line falling to the gutter makes look
+    low, so there only a near point locates a foot.
+
+    Parameters
+    ----------
+    foot, found : (P,) from `find_feet`; road_after (P,) bool; step (P,) m; tol (P,) m
+    dense : the lines are rings (a point every few cm)
+
+    Returns
+    -------
+    foot : (P,) int64, each peak's foot entry
+    located : (P,) bool, the foot is the bottom edge, not just the last road point before a gap
+    entries, of_peak : (K,) int64 each, the foot and face entries and the peak (0..P-1) they belong to
     """
     m = p.shape[0]
     z = p[:, 2]
-    foot, face = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
-    if cfg.outward_rise and outer_high is not None:
-        # The ego road's curbs rise away from it: a step down beyond a sidewalk (to lower
-        # ground) or up onto a median's far side is no foot of the ego road's curb.
-        peak, after = peak[outer_high], after[outer_high]
-    if peak.size == 0:
-        return foot, face
+    pid = np.arange(foot.size)
     k = np.arange(cfg.max_window_points)
-    down = np.where(after, 1, -1)                                 # (P,) entry step towards the road
-    reach = cfg.side_far * max(cfg.ramp_scales, default=1.0)      # m, the longest ramp searched
-    jc, ok = _walk(p, line, peak, down, k, reach)                 # (P, K) towards the low side
-    # The road level is the lowest point reached (a window mean would include part of a long ramp).
-    level = np.where(ok, z[jc], np.inf).min(axis=1) + cfg.foot_tol   # (P,) m, highest foot z
-    hit = ok & (z[jc] <= level[:, None])
-    found = hit.any(axis=1)
-    f = jc[found, np.argmax(hit[found], axis=1)]                  # (F,) foot entries
-    level, down, pk = level[found], down[found], peak[found]
+    down = np.where(road_after, 1, -1)                            # (P,) entry step towards the road
+    f = foot
+    if cfg.foot_gap_m > 0:
+        nxt = np.clip(f - down, 0, m - 1)                         # (P,) the point after the foot, towards the raised side
+        low = road.above(z, u, nxt[:, None])[:, 0] < cfg.face_fraction * step
+        gap = np.hypot(p[nxt, 0] - p[f, 0], p[nxt, 1] - p[f, 1]) > cfg.foot_gap_m
+        f = np.where(found & (line[nxt] == line[f]) & low & gap, nxt, f)
+    nxt = np.clip(f - down, 0, m - 1)                             # (P,) next entry towards the raised side
+    same = line[nxt] == line[f]
+    near_next = same & (np.hypot(p[nxt, 0] - p[f, 0], p[nxt, 1] - p[f, 1]) <= cfg.foot_gap_m)
+    on_face = dense & same & (road.above(z, u, nxt[:, None])[:, 0] < FACE_TOP * step)
+    located = near_next | on_face if cfg.foot_gap_m > 0 else np.ones(f.size, dtype=bool)
+    parts, owners = [f], [pid]
     if cfg.face_fraction > 0:
-        bc, b_ok = _walk(p, line, pk, -down, k, reach)            # (F, K) towards the high side
-        base = level - cfg.foot_tol                               # (F,) m, road level
-        top = base + cfg.face_fraction * (np.where(b_ok, z[bc], -np.inf).max(axis=1) - base)   # (F,) m
-        # From the foot back towards the peak and on up the face, while below `top`.
-        wc, w_ok = _walk(p, line, f, -down, k, 2 * reach)
-        w_ok &= z[wc] < top[:, None]
-        face[wc[np.cumprod(w_ok, axis=1).astype(bool)]] = True
+        # From the foot on up the face, while below face_fraction of the step, and no farther
+        # than FACE_REACH_M: beyond it a line still "below" the road line runs along the raised side.
+        wc, w_ok = _walk(p, line, f, -down, k, FACE_REACH_M)
+        w_ok &= road.above(z, u, wc) < (cfg.face_fraction * step)[:, None]
+        run = np.cumprod(w_ok, axis=1).astype(bool)
+        parts.append(wc[run])
+        owners.append(np.broadcast_to(pid[:, None], run.shape)[run])
     # Road-level neighbours within foot_band_m of each foot.
-    j = f[:, None] + np.arange(-FOOT_NEIGHBOURS, FOOT_NEIGHBOURS + 1)[None, :]   # (F, 2n+1) entries
+    j = f[:, None] + np.arange(-FOOT_NEIGHBOURS, FOOT_NEIGHBOURS + 1)[None, :]   # (P, 2n+1) entries
     jc2 = np.clip(j, 0, m - 1)
-    near = (j >= 0) & (j < m) & (line[jc2] == line[f][:, None]) & (z[jc2] <= level[:, None])
+    near = (j >= 0) & (j < m) & (line[jc2] == line[f][:, None]) & (road.above(z, u, jc2) <= tol[:, None])
     near &= np.hypot(p[jc2, 0] - p[f, 0][:, None], p[jc2, 1] - p[f, 1][:, None]) <= cfg.foot_band_m
-    foot[jc2[near]] = True
-    foot[f] = True
-    return foot, face
+    parts.append(jc2[near])
+    owners.append(np.broadcast_to(pid[:, None], near.shape)[near])
+    return f, located, np.concatenate(parts), np.concatenate(owners)
