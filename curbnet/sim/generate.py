@@ -203,7 +203,7 @@ def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, p
     from ..io.organized import write_layout
     out_dir = Path(out_dir)
     profile = load_profile(sensor)
-    with atomic_dir(out_dir) as tmp:
+    with atomic_dir(out_dir, marker="poses.json") as tmp:  # an existing OUT must be a sequence
         write_layout(tmp, profile)
         meta = []
         for scan, truth in simulate(scenario, frames, seed, progress, profile, variation):

@@ -51,6 +51,9 @@ def curb_message(frame: int, scan, result, wall_time: float | None = None, **ext
             "support": _vec(getattr(result, f"{side}_support")),  # [x_min, x_max] m, sensor frame
             "inliers": int(np.count_nonzero(inliers)),
         }
+        conf = float(getattr(result, f"{side}_conf", np.nan))
+        if np.isfinite(conf):   # chance the tracked curve lies within TrackConfig.confidence_m (0: not tracking)
+            sides[side]["confidence"] = round(conf, 4)
     msg = {
         "schema": CURBS_SCHEMA, "version": VERSION,
         "frame": int(frame), "name": str(scan.name),
@@ -64,6 +67,9 @@ def curb_message(frame: int, scan, result, wall_time: float | None = None, **ext
         "ms": {k: round(float(v), 3) for k, v in result.timings.items()},
     }
     msg["ms"]["total"] = round(float(sum(result.timings.values())), 3)
+    # curbs beyond the ego road's two quadratics (cross streets, medians, corners): polylines, m, sensor frame
+    msg["segments"] = [{"points": np.round(np.asarray(seg, dtype=float), 3).tolist()}
+                       for seg in getattr(result, "segments", [])]
     msg.update(extra)
     return msg
 

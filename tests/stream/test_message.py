@@ -38,8 +38,13 @@ def test_curbs_message_of_every_simulated_frame_is_valid(sim_run, validators):
             assert (got["cov"] is None) == (got["tracked"] is None)
             if got["cov"] is not None:
                 assert np.allclose(got["cov"], getattr(r, f"{side}_cov"))
+            assert got["confidence"] == pytest.approx(getattr(r, f"{side}_conf"), abs=1e-4)
+        assert len(msg["segments"]) == len(r.segments)
+        for got, seg in zip(msg["segments"], r.segments):
+            assert np.allclose(got["points"], seg, atol=1e-3)
         assert msg["ms"]["total"] == pytest.approx(sum(r.timings.values()), abs=0.01)
         assert msg["counts"]["curb_points"] == int(r.curb.sum())
+    assert any(r.segments for _, r in results)                         # the intersection's cross street
     states = {json.loads(encode(curb_message(0, s, r)))["tracking"] for s, r in results}
     assert "paused" in states                                          # frames with null tracks were checked too
 

@@ -59,23 +59,33 @@ class WindowEdges:
 
 
 def window_rows(s: np.ndarray, ramp: np.ndarray, cfg: FeatureConfig) -> np.ndarray | None:
-    """(R,) entries that may hold min_side_points in both side windows at some scale; None: all.
+    """(R,) entries that may hold min_side_points in both side windows; None: all.
 
     A column across the rings holds a point every few tenths of a metre (none beyond ~20 m), so
     most of its entries have too few neighbours for any window and their steps are 0. Exact: with
     side_near above the ramp, entry i's after window starts past i, so it holds n points only if
-    entry i + n lies within the longest window (and likewise before i).
+    entry i + n lies within the window (and likewise before i).
     """
     m, n = s.shape[0], cfg.min_side_points
     if n < 1 or cfg.side_near <= m * 1e-9:
         return None
     if m <= 2 * n:
         return np.zeros(0, dtype=np.int64)
-    far = cfg.side_far * (max(cfg.ramp_scales) if cfg.ramp_flat_ratio > 0 else 1.0) + 1e-6   # m, with slack
+    far = cfg.side_far + 1e-6                                   # m, with slack
     ok = np.zeros(m, dtype=bool)
     mid = s[n:m - n]                                            # (M-2n,) m
     ok[n:m - n] = (ramp[2 * n:] < mid + far) & (ramp[:m - 2 * n] >= mid - far)
     return None if ok.mean() > DENSE else np.flatnonzero(ok)
+
+
+def thin_rows(s: np.ndarray, spacing: float) -> np.ndarray | None:
+    """(R,) entries, the first of each spacing-metre bin of arc length s (sorted); None: all
+    (spacing 0, or thinning would keep more than DENSE of them)."""
+    if spacing <= 0 or s.shape[0] < 2:
+        return None
+    b = np.floor(s / spacing)
+    keep = np.concatenate([[True], b[1:] != b[:-1]])
+    return None if keep.mean() > DENSE else np.flatnonzero(keep)
 
 
 class SideWindows(NamedTuple):
@@ -109,6 +119,8 @@ class SideWindows(NamedTuple):
         return self if sub is None else SideWindows(*(v[sub] for v in self))
 
 
+
+
 def subset(mask: np.ndarray) -> np.ndarray | None:
     """Entries of a mostly-false mask, or None (all entries) when most are true."""
     return None if mask.mean() > DENSE else np.flatnonzero(mask)
@@ -125,13 +137,3 @@ def prefix_sums(v: np.ndarray) -> np.ndarray:
     c[0] = 0.0
     np.cumsum(v, out=c[1:])
     return c
-
-
-def mark_ranges(m: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(M,) bool, entries inside any [lo, hi) (a few short ranges: no pass over all M entries)."""
-    n = np.maximum(hi - lo, 0)                                  # (P,) entries per range
-    out = np.zeros(m, dtype=bool)
-    total = int(n.sum())
-    if total:
-        out[np.repeat(lo - np.cumsum(n) + n, n) + np.arange(total)] = True
-    return out
