@@ -201,11 +201,10 @@ class CurbDetector:
         forward, rear = forward_rear(angles)
         lap("road_angles")
 
-        raised = None                                                     # (H, W) bool, a curb's possible raised side
-        if cfg.features.raised_share > 0:
-            # the classes' Sidewalk / Ground; without labels, the ground beyond a step up from the
-            # ego's road (the split's on-road cells that are not drivable)
-            raised = class_mask(labels, (GROUND, SIDEWALK)) if from_labels else on_road & ~drivable
+        # (H, W) bool, a curb's possible raised side: the classes' Sidewalk / Ground. Without labels
+        # the class-agreement test is off (None): the ground model's road ends at the first step,
+        # so its split has no class edge to agree with (measured: no curb left on a simulated curve).
+        raised = class_mask(labels, (GROUND, SIDEWALK)) if from_labels and cfg.features.raised_share > 0 else None
         feat = curb_features(scan.xyz, on_road, cfg.features, curb_score, raised)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():

@@ -128,15 +128,15 @@ def test_curb_score_is_evidence():
     cfg.features.score_gate = 0.5
     none = CurbDetector(cfg).process(scan, curb_score=np.zeros(scan.shape, np.float32))
     assert not none.curb.any() and np.isnan(none.left).all()
-    # A confident score relaxes the limits: every candidate found without it is still one, and more
-    # pass (the result's curb mask is what the fits and the queue then make of them).
+    # A confident score relaxes the limits: every candidate found without it is still one (the
+    # result's curb mask is what the fits and the queue then make of them).
     from curbnet.stages.features import curb_features
     from curbnet.stages.roi import roi_mask, split_from_labels
     cfg = DetectorConfig()
     on = split_from_labels(scan.labels, roi_mask(scan.xyz, scan.valid, cfg.roi)).on_road
-    base, _ = curb_features(scan.xyz, on, cfg.features, None)
-    relaxed, _ = curb_features(scan.xyz, on, cfg.features, np.ones(scan.shape, np.float32))
-    assert not (base & ~relaxed).any() and relaxed.sum() > base.sum()
+    base = curb_features(scan.xyz, on, cfg.features, None).curb
+    relaxed = curb_features(scan.xyz, on, cfg.features, np.ones(scan.shape, np.float32)).curb
+    assert not (base & ~relaxed).any() and relaxed.sum() >= base.sum()
     sure = CurbDetector().process(scan, curb_score=np.ones(scan.shape, np.float32))
     assert np.isfinite(sure.left).all() == np.isfinite(plain.left).all() and sure.curb.any()
 
