@@ -157,5 +157,5 @@ def _tiny_samples():
         xyz = (rng.normal(size=(h, w, 3)) * 5).astype(np.float32) * valid[..., None]
         inten = (rng.random((h, w)) * 50).astype(np.float32) * valid
         labels = (rng.integers(1, 14, (h, w)) * valid).astype(np.uint8)
-        out.append(sample_from_scan(Scan(xyz, inten, valid, labels, np.eye(4), 0.0, name=str(seed)), valid & (labels == 4)))
+        out.append(sample_from_scan(Scan(xyz, inten, valid, labels, np.eye(4), 0.0, name=str(seed)), valid & (labels == 4), "rangenet"))
     return out
