@@ -47,15 +47,31 @@ class SimulatedFrames:
     scenario: str
     frames: int
     seed: int
+    variation: str = "default"      # curbnet.sim.scenarios.VARIATIONS
 
     def __call__(self):
         from .. import sim
-        yield from sim.simulate(self.scenario, self.frames, self.seed)
+        yield from sim.simulate(self.scenario, self.frames, self.seed, variation=self.variation)
 
     def cache_name(self) -> str:
         """Its folder name in a cache of rendered sequences (the simulator's code is part of it)."""
         from ..sim import source_key
-        return f"{self.scenario}_seed{self.seed}_{self.frames}f_{source_key()}"
+        var = "" if self.variation == "default" else f"_{self.variation}"
+        return f"{self.scenario}_seed{self.seed}_{self.frames}f{var}_{source_key()}"
+
+
+@dataclass(frozen=True)
+class KittiFrame:
+    """One SemanticKITTI scan (.bin with its .label) and its curb truth within max_range."""
+
+    path: str                       # the .bin
+    max_range: float                # m
+
+    def __call__(self):
+        from ..io.kitti import read_kitti
+        from ..truth import CurbTruthRule, curb_truth
+        scan = read_kitti(self.path, str(Path(self.path).with_suffix(".label")))
+        yield scan, curb_truth(scan, rule=CurbTruthRule(max_range_m=self.max_range))
 
 
 def datasets(cfg: EvaluateConfig) -> list[dict]:
@@ -70,11 +86,28 @@ def datasets(cfg: EvaluateConfig) -> list[dict]:
         elif cfg.data:
             raise CurbnetInputError(root, "no sequence here (expected a sequence folder, or pandaset/002/lidar/ under it)")
     if cfg.synthetic or cfg.data == "synthetic":
-        seqs = [(f"{s} seed {cfg.sim_seed + i}", SimulatedFrames(s, cfg.sim_frames, cfg.sim_seed + i))
+        var = cfg.sim_variation
+        seqs = [(f"{s} seed {cfg.sim_seed + i}", SimulatedFrames(s, cfg.sim_frames, cfg.sim_seed + i, var))
                 for i, s in enumerate(cfg.sim_scenarios)]
-        out.append({"name": "synthetic", "sequences": seqs, "frames": cfg.sim_frames * len(seqs), "lines": True,
-                    "describe": f"synthetic: {', '.join(cfg.sim_scenarios)} x {cfg.sim_frames} frames, "
-                                f"seeds {cfg.sim_seed}-{cfg.sim_seed + len(seqs) - 1} (the CNN never trained on them)"})
+        what = "" if var == "default" else f", variation {var!r}" + (
+            " (every parameter outside the training ranges)" if var == "unseen" else "")
+        if cfg.sim_per_scenario:
+            for (seq_name, frames), sc in zip(seqs, cfg.sim_scenarios):
+                name = f"synthetic {sc}" + ("" if var == "default" else f" ({var})")
+                out.append({"name": name, "sequences": [(seq_name, frames)], "frames": cfg.sim_frames, "lines": True,
+                            "describe": f"{name}: {cfg.sim_frames} frames, {seq_name}{what} (never trained or tuned on)"})
+        else:
+            out.append({"name": "synthetic", "sequences": seqs, "frames": cfg.sim_frames * len(seqs), "lines": True,
+                        "describe": f"synthetic: {', '.join(cfg.sim_scenarios)} x {cfg.sim_frames} frames, "
+                                    f"seeds {cfg.sim_seed}-{cfg.sim_seed + len(seqs) - 1}{what} (the CNN never trained on them)"})
+    if cfg.kitti:
+        folder = root / "semantickitti"
+        bins = sorted(b for b in folder.glob("*.bin") if b.with_suffix(".label").is_file()) if folder.is_dir() else []
+        if bins:
+            out.append({"name": "SemanticKITTI", "sequences": [(b.stem, KittiFrame(str(b), cfg.max_range)) for b in bins],
+                        "frames": len(bins), "lines": False,
+                        "describe": f"SemanticKITTI: {len(bins)} frame(s) of {folder} (HDL-64E: another sensor, "
+                                    "mounting and intensity unit; never trained or tuned on)"})
     return out
 
 

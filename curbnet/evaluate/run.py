@@ -32,7 +32,7 @@ from .datasets import RecordedFrames, SimulatedFrames, datasets
 from .figures import figure_frame, figure_out
 from .methods import CNN_METHODS, VOXEL3D, build_methods, method_groups, method_status, runnable
 from .report import write_report
-from .table import Tally, jsonable, score_frame, format_table, summarize
+from .table import Tally, generalization_table, jsonable, score_frame, format_table, summarize
 
 log = logging.getLogger(__name__)
 
@@ -141,6 +141,9 @@ def run(cfg: EvaluateConfig, workers: int = 0, scheduler: str | None = None) -> 
     results["seconds"] = time.perf_counter() - t_start
     results["executor"] = describe_executor(workers, scheduler)
     table = format_table(results)
+    ratios = generalization_table(results)
+    if ratios:
+        table += "\n\n" + ratios
     results["table"] = table
     out_dir.mkdir(parents=True, exist_ok=True)
     config_mod.save(cfg, out_dir / "config.yaml")

@@ -53,8 +53,9 @@ def ego_pose(scene: Scene, i: int, mount_offset_m: float = 0.0) -> np.ndarray:
     xy = scene.road.to_world(np.array(s), np.array(d))
     _, th = scene.road.frame(np.array(s))
     hw, crown = scene.sides[0, 0], scene.sides[0, 1]
-    roll = np.arctan(-2.0 * crown * d / hw**2)  # the crown tilts the car: the centre side is higher
-    pitch = np.deg2rad(0.3) * np.sin(0.7 * i + zlib.crc32(scene.name.encode()) % 7)
+    # the crown and cross-slope tilt the car (the centre side is higher); the mount adds its own tilt
+    roll = np.arctan(-2.0 * crown * d / hw**2 + scene.cross_slope) + scene.mount_tilt[1]
+    pitch = np.deg2rad(0.3) * np.sin(0.7 * i + zlib.crc32(scene.name.encode()) % 7) + scene.mount_tilt[0]
     pose = np.eye(4)
     pose[:3, :3] = _rotation(float(th) + float(np.arctan(ds)), float(pitch), float(roll))
     mount = scene.mount_m + mount_offset_m if mount_offset_m else scene.mount_m
@@ -113,7 +114,8 @@ def render_firings(scene: Scene, i: int, rng: np.random.Generator, sensor: Senso
     ground = hit & ~obj
 
     labels = np.where(obj, lab_o, 0).astype(np.uint8)  # (H, F) class ids
-    obj_scale = sim.object_gain * profile.intensity_max / 255.0   # scenario reflectivity is PandaSet-like 0..255
+    # scenario reflectivity is PandaSet-like 0..255; the scene's gain is its domain-randomized draw
+    obj_scale = sim.object_gain * scene.object_gain * profile.intensity_max / 255.0
     if obj_scale != 1.0:
         int_o = (int_o * obj_scale).astype(np.float32)
     inten = np.where(obj, int_o, 0).astype(np.float32)  # (H, F) mean reflectivity, sensor units
@@ -123,15 +125,18 @@ def render_firings(scene: Scene, i: int, rng: np.random.Generator, sensor: Senso
     labels[ground] = lab_g
     ground_table = np.zeros(14, np.float32)
     ground_table[GROUND_IDS] = sim.ground_intensity
-    inten[ground] = ground_table[lab_g]
+    inten[ground] = ground_table[lab_g] if scene.ground_gain is None else ground_table[lab_g] * scene.ground_gain[lab_g]
     labels[~hit] = 0
 
-    noise = np.clip(rng.normal(0.0, RANGE_NOISE_M, t_true.shape), -NOISE_CLIP_M, NOISE_CLIP_M)
+    clip = max(NOISE_CLIP_M, 2.5 * scene.range_noise)
+    noise = np.clip(rng.normal(0.0, scene.range_noise, t_true.shape), -clip, clip)
     porous = labels == C.VEGETATION  # foliage returns come from inside the crown, not its hull
     noise = noise + porous * rng.uniform(0.0, 0.4, t_true.shape)
     t_meas = np.where(hit, t_true + noise, 0.0)  # (H, F) metres, measured range
     p_drop = 0.01 + 0.15 * np.square(t_meas / max_range) + 0.1 * porous
     valid = hit & (rng.random(t_true.shape) >= p_drop) & (t_meas > MIN_RANGE_M) & (t_meas <= max_range)
+    if scene.row_drop_p > 0:  # whole beams missing (a dirty window, a dead laser)
+        valid &= (rng.random(t_true.shape[0]) >= scene.row_drop_p)[:, None]
     inten = np.clip(inten * rng.lognormal(0.0, 0.25, inten.shape), 0.0, profile.intensity_max).astype(np.float32)
     labels[~valid] = 0
     xyz = np.where(valid[..., None], t_meas[..., None] * grid.dirs, 0.0).astype(np.float32)  # (H, F, 3) sensor frame
@@ -179,18 +184,20 @@ def _frame_rng(scenario: str, seed: int, i: int) -> np.random.Generator:
 
 
 def simulate(scenario: str, frames: int, seed: int, progress: bool = False,
-             sensor: SensorProfile | str | None = None) -> Iterator[tuple[Scan, SimTruth]]:
-    """Yield `frames` (Scan, SimTruth) pairs of a scenario; the same seed gives identical scans.
+             sensor: SensorProfile | str | None = None, variation: str = "default") -> Iterator[tuple[Scan, SimTruth]]:
+    """Yield `frames` (Scan, SimTruth) pairs of a scenario; the same seed (and variation) gives identical scans.
 
-    sensor : a profile, shipped name ("pandar64", the default; "hdl64") or YAML path."""
+    sensor : a profile, shipped name ("pandar64", the default; "hdl64") or YAML path.
+    variation : the scene and sensor parameter ranges (curbnet.sim.scenarios.VARIATIONS: "default",
+        the domain-randomized "train", the out-of-range "unseen")."""
     profile = load_profile(sensor)
-    scene = build_scene(scenario, seed, frames)
+    scene = build_scene(scenario, seed, frames, variation)
     for i in tqdm(range(frames), desc=f"simulate {scenario}", unit="scan", disable=not progress):
         yield render(scene, i, _frame_rng(scenario, seed, i), profile)
 
 
 def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, progress: bool = False,
-                   sensor: SensorProfile | str | None = None) -> Path:
+                   sensor: SensorProfile | str | None = None, variation: str = "default") -> Path:
     """Write OUT/lidar/*.pcd, OUT/labels/*.png, OUT/poses.json, OUT/sensor.yaml and OUT/truth/*.npz,
     atomically as a whole."""
     from ..io.organized import write_layout
@@ -199,7 +206,7 @@ def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, p
     with atomic_dir(out_dir, marker="poses.json") as tmp:  # an existing OUT must be a sequence
         write_layout(tmp, profile)
         meta = []
-        for scan, truth in simulate(scenario, frames, seed, progress, profile):
+        for scan, truth in simulate(scenario, frames, seed, progress, profile, variation):
             write_organized_frame(tmp, scan)
             write_truth(tmp / "truth" / f"{scan.name}.npz", truth)
             meta.append((scan.name, scan.timestamp, scan.pose))
@@ -208,7 +215,7 @@ def write_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, p
 
 
 def write_kitti_sequence(out_dir: str | Path, scenario: str, frames: int, seed: int, progress: bool = False,
-                         sensor: SensorProfile | str | None = "hdl64") -> Path:
+                         sensor: SensorProfile | str | None = "hdl64", variation: str = "default") -> Path:
     """Write a SemanticKITTI sequence folder, atomically as a whole: OUT/velodyne/NNNNNN.bin,
     OUT/labels/NNNNNN.label (SemanticKITTI ids), OUT/times.txt, OUT/calib.txt (KITTI's Tr),
     OUT/poses.txt (camera-0 poses, the first identity) and OUT/truth/NNNNNN.npz (exact truth: the
@@ -217,7 +224,7 @@ def write_kitti_sequence(out_dir: str | Path, scenario: str, frames: int, seed: 
     from ..io.kitti import write_kitti_frame, write_kitti_meta
     out_dir = Path(out_dir)
     profile = load_profile(sensor)
-    scene = build_scene(scenario, seed, frames)
+    scene = build_scene(scenario, seed, frames, variation)
     with atomic_dir(out_dir) as tmp:
         times, poses = [], []
         for i in tqdm(range(frames), desc=f"simulate {scenario}", unit="scan", disable=not progress):

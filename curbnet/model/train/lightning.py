@@ -4,6 +4,7 @@ from __future__ import annotations
 import logging
 import re
 import shutil
+import time
 from pathlib import Path
 
 import lightning as L
@@ -19,7 +20,7 @@ from ..checkpoint import ModelConfig, save_checkpoint
 from ...config import parse_frames
 from .data import Sample, augment, class_frequencies, load_pandaset, load_sim, match_intensity
 from ..evaluate_cnn import CnnMetrics
-from ..inputs import NormStats, compute_stats, normalize
+from ..inputs import CHANNELS, NormStats, compute_stats, normalize
 from .config import default_pandaset_root
 
 log = logging.getLogger(__name__)
@@ -104,16 +105,22 @@ class RangeNetData(L.LightningDataModule):
             root = d.pandaset_root or default_pandaset_root()
             key = (root, d.train_frames, d.val_frames)
             if key not in _CACHE:
-                _CACHE[key] = (load_pandaset(root, parse_frames(d.train_frames), d.cache_dir or None),
-                               load_pandaset(root, parse_frames(d.val_frames), d.cache_dir or None))
+                _CACHE[key] = (load_pandaset(root, parse_frames(d.train_frames), d.cache_dir or None, "rangenet"),
+                               load_pandaset(root, parse_frames(d.val_frames), d.cache_dir or None, "rangenet"))
             self.real, self.val = _CACHE[key]
             self.sim = []
             if d.sim_ratio > 0:
-                skey = (tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames, d.sim_stride, cfg.seed)
+                skey = (tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames, d.sim_stride, cfg.seed, d.sim_variation)
                 if skey not in _CACHE:
                     _CACHE[skey] = load_sim(tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames,
-                                            d.sim_stride, cfg.seed, d.cache_dir or None)
+                                            d.sim_stride, cfg.seed, d.cache_dir or None, "rangenet", d.sim_variation)
                 self.sim = _CACHE[skey]
+            if d.sim_val_scenarios:
+                vkey = ("val", tuple(d.sim_val_scenarios), d.sim_frames, d.sim_stride, d.sim_val_seed, d.sim_variation)
+                if vkey not in _CACHE:
+                    _CACHE[vkey] = load_sim(tuple(d.sim_val_scenarios), 1, d.sim_frames, d.sim_stride,
+                                            d.sim_val_seed, d.cache_dir or None, "rangenet", d.sim_variation)
+                self.val = self.val + _CACHE[vkey]
                 if d.sim_intensity_match and self.real:
                     self.sim = match_intensity(self.sim, self.real)
             if d.sim_ratio == 1.0:
@@ -121,7 +128,9 @@ class RangeNetData(L.LightningDataModule):
         train_pool = self.real + self.sim
         if not train_pool or not self.val:
             raise CurbnetInputError("training data", "needs at least one training and one validation scan")
-        self.stats = compute_stats(s.raw for s in train_pool)
+        if any(s.kind != "rangenet" for s in train_pool + self.val):
+            raise CurbnetInputError("training data", "RangeNet trains on samples of kind 'rangenet' (data.sample_from_scan(..., kind='rangenet'))")
+        self.stats = compute_stats((s.raw for s in train_pool), channels=CHANNELS)
         self.class_freq = class_frequencies(train_pool)
         self.train_set = TrainSet(self.real, self.sim, cfg, self.stats)
 
@@ -157,7 +166,7 @@ def class_weights(freq: np.ndarray, power: float, cap: float) -> np.ndarray:
 
 
 class RangeNetModule(L.LightningModule):
-    def __init__(self, model: dict, weights: list, loss: dict, optim: dict, max_epochs: int):
+    def __init__(self, model: dict, weights: list, loss: dict, optim: dict, max_epochs: int, max_minutes: float = 0.0):
         super().__init__()
         self.save_hyperparameters()
         self.net = cfgmod.from_dict(ModelConfig, model).build()
@@ -227,10 +236,16 @@ class RangeNetModule(L.LightningModule):
         steps_per_epoch = max(total // max(self.hparams.max_epochs, 1), 1)
         warm = min(o["warmup_epochs"] * steps_per_epoch, total // 2)
 
+        budget = 60.0 * self.hparams.max_minutes if o.get("by_time") else 0.0   # s, the wall-clock budget
+        start = time.monotonic()
+
         def factor(step: int) -> float:
             if step < warm:
                 return (step + 1) / warm
-            return 0.5 * (1 + np.cos(np.pi * min((step - warm) / max(total - warm, 1), 1.0)))
+            done = (step - warm) / max(total - warm, 1)
+            if budget:   # the fit stops at max_minutes: anneal by then, however fast the machine is
+                done = max(done, (time.monotonic() - start) / budget)
+            return 0.5 * (1 + np.cos(np.pi * min(done, 1.0)))
         sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
 
@@ -273,7 +288,7 @@ def fit(cfg, samples=None) -> Path:
     dm = RangeNetData(cfg, samples)
     weights = class_weights(dm.class_freq, cfg.loss.class_weight_power, cfg.loss.max_class_weight)
     module = RangeNetModule(cfgmod.to_dict(cfg.model), weights.tolist(), cfgmod.to_dict(cfg.loss),
-                            cfgmod.to_dict(cfg.optim), cfg.trainer.max_epochs)
+                            cfgmod.to_dict(cfg.optim), cfg.trainer.max_epochs, cfg.trainer.max_minutes)
     t = cfg.trainer
     ckpt_cb = ModelCheckpoint(dirpath=run / "checkpoints", filename="best-{epoch:02d}", monitor="val/score",
                               mode="max", save_top_k=1, save_last=True)

@@ -40,8 +40,8 @@ def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
     """Per-cell factor on the feature tests' lower limits from the CNN's curb score (same shape).
 
     Linear from limit_at_min at score_min to limit_at_confident at score_confident, constant
-    beyond: where the network is sure, a weaker height step suffices; where it barely passes the
-    gate, the geometry must be clearer than usual.
+    beyond: where the (calibrated) network is sure, a weaker height step suffices. With
+    limit_at_min 1 (the default) a low or uninformative score changes nothing.
     """
     return np.interp(score, [cfg.score_min, max(cfg.score_confident, cfg.score_min + 1e-6)],
                      [cfg.limit_at_min, cfg.limit_at_confident])
@@ -55,8 +55,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     ----------
     xyz : (H, W, 3) float32 metres, sensor frame
     on_road : (H, W) bool, on-road cells inside the ROI
-    score : optional (H, W) float in [0, 1], a per-cell curb score that gates candidates and scales
-        the tests' lower limits (`limit_scale`)
+    score : optional (H, W) float in [0, 1], a per-cell curb probability that scales the tests'
+        lower limits (`limit_scale`) and, with score_gate > 0, gates the candidates
     raised : optional (H, W) bool, cells whose class may be a curb's raised side (used with
         raised_share > 0)
 
@@ -103,8 +103,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     fit = np.concatenate([c.fit for c, _, _ in parts])                               # (K,) bool
     from_ring = np.arange(cells.size) < ring.entries.size                            # (K,) bool
     rising = np.concatenate([c.rising for c, _, _ in parts])                         # (P,) bool
-    if score is not None:
-        gate = np.asarray(score)[rows].reshape(-1) >= cfg.score_min                  # (h*W,) bool
+    if score is not None and cfg.score_gate > 0:   # the score is evidence: no gate unless asked for
+        gate = np.asarray(score)[rows].reshape(-1) >= cfg.score_gate                 # (h*W,) bool
         ok = keep[of] & gate[cells]
     else:
         ok = keep[of]
