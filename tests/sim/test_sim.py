@@ -206,7 +206,7 @@ def test_variations_draw_inside_their_ranges_and_unseen_lies_outside_train():
         assert ulo >= hi or uhi <= lo, name                       # every generalization parameter is outside training
                                                                   # (a shared end point has probability 0)
     plain = build_scene("curve", 4, 3)
-    for seed in range(4):
+    for seed in range(2):   # building a scene takes seconds: two draws per variation
         s = build_scene("curve", seed, 3, "train")
         assert np.all((s.sides[:, 2] >= 0.04) & (s.sides[:, 2] <= 0.25)) and 1.5 <= s.mount_m <= 2.2
         assert abs(s.cross_slope) <= 0.04 and max(map(abs, s.mount_tilt)) <= np.deg2rad(2.0) + 1e-9
