@@ -193,7 +193,8 @@ def run_tasks(executor: Executor, fn: Callable, tasks: Sequence, on_error: Calla
                 bar.update(1)
             if respawn is not None and any(isinstance(f.exception(), BrokenProcessPool) for f in futures):
                 respawn()
-            todo = [i for i in todo if i in broke or (i not in batch)]
+            done = set(batch) - set(broke)
+            todo = [i for i in todo if i not in done]
     return out
 
 

@@ -50,10 +50,9 @@ def curb_message(frame: int, scan, result, wall_time: float | None = None, **ext
             "cov": _vec(getattr(result, f"{side}_cov")),          # (3, 3) of tracked (a, b, c)
             "support": _vec(getattr(result, f"{side}_support")),  # [x_min, x_max] m, sensor frame
             "inliers": int(np.count_nonzero(inliers)),
+            # chance the tracked curve lies within TrackConfig.confidence_m (0: not tracking)
+            "confidence": round(float(getattr(result, f"{side}_conf")), 4),
         }
-        conf = float(getattr(result, f"{side}_conf", np.nan))
-        if np.isfinite(conf):   # chance the tracked curve lies within TrackConfig.confidence_m (0: not tracking)
-            sides[side]["confidence"] = round(conf, 4)
     msg = {
         "schema": CURBS_SCHEMA, "version": VERSION,
         "frame": int(frame), "name": str(scan.name),
@@ -69,7 +68,7 @@ def curb_message(frame: int, scan, result, wall_time: float | None = None, **ext
     msg["ms"]["total"] = round(float(sum(result.timings.values())), 3)
     # curbs beyond the ego road's two quadratics (cross streets, medians, corners): polylines, m, sensor frame
     msg["segments"] = [{"points": np.round(np.asarray(seg, dtype=float), 3).tolist()}
-                       for seg in getattr(result, "segments", [])]
+                       for seg in result.segments]
     msg.update(extra)
     return msg
 
