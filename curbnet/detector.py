@@ -15,6 +15,7 @@ import numpy as np
 
 from .config import require, require_non_negative
 from .errors import CurbnetInputError
+from .heap import retain_freed_memory
 from .stages.features import FeatureConfig, curb_features
 from .classes import GROUND, SIDEWALK
 from .stages.fitting import FitConfig, fit_covariance, innermost, left_of, ransac_quadratic
@@ -125,6 +126,7 @@ class CurbDetector:
     """Stateful per-sequence curb detector; see `process`."""
 
     def __init__(self, config: DetectorConfig | None = None):
+        retain_freed_memory()   # per-frame arrays reuse their pages (curbnet.heap: faults cost ms a frame)
         self.config = config or DetectorConfig()
         self.tracker = CurbTracker(self.config.tracking)
         self.ground = GroundModeller(self.config.ground)   # the split when there are no labels
