@@ -18,7 +18,6 @@ from typing import Iterator
 import numpy as np
 import yaml
 from PIL import Image
-from pypcd4 import PointCloud
 
 from .. import pandar64
 from ..errors import CurbnetInputError
@@ -76,6 +75,7 @@ def write_pcd(path: str | Path, scan: Scan) -> None:
     h, w = scan.shape
     pts = np.concatenate([scan.xyz, scan.intensity[..., None]], axis=-1).reshape(-1, 4).copy()
     pts[~scan.valid.reshape(-1)] = np.nan  # the layout's "no return"
+    from pypcd4 import PointCloud   # here, not at the top: 0.3 s of import a process that reads no PCD skips
     pc = PointCloud.from_points(pts.astype(np.float32), FIELDS, (np.float32,) * 4)
     pc.metadata = pc.metadata.model_copy(update={"width": w, "height": h})
     with atomic_path(path) as tmp:
@@ -168,6 +168,8 @@ def read_pcd(path: str | Path, shape: tuple[int, int] | None = (pandar64.H, pand
     check_pcd_layout(path, head, raw[start:])
     try:
         import io
+
+        from pypcd4 import PointCloud   # imported once, on the first frame (see write_pcd)
         pc = PointCloud.from_fileobj(io.BytesIO(raw))
         h, w = int(pc.metadata.height), int(pc.metadata.width)
         data = pc.numpy(FIELDS).astype(np.float32)

@@ -17,7 +17,6 @@ points a column or two aside into the gaps next to it; a point that would move m
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import isotonic_regression
 
 from ..organize import Organized, place_points
 from ..sensors import azimuth_to_column
@@ -89,6 +88,7 @@ def sweep_columns(azimuth_deg: np.ndarray, row: np.ndarray, ok: np.ndarray, widt
         spin = 1.0
     v = spin * (u - 0.5)                        # (M,) increasing along each row; integers at cell centres
     big = 4.0 * (width + u.size)                # rows far apart: the fit never pools across them
+    from scipy.optimize import isotonic_regression   # here: scipy.optimize costs ~1 s to import (KITTI / plain clouds only)
     fit = isotonic_regression(v - i + r * big).x - r * big
     col[idx] = columns_from_fit(fit, u, i, spin, width, float(max_shift))   # rounded, or the own bin if moved too far
     return col

@@ -14,8 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import median_filter
-from scipy.signal import find_peaks
 
 from ..config import require, require_non_negative, require_positive
 
@@ -69,7 +67,21 @@ def beam_profile(xyz: np.ndarray, blocking: np.ndarray, cfg: RoadAnglesConfig,
         reach = np.zeros(n_sec)                                           # (S,) m, farthest road seen
         _into_sectors(reach, xyz, far_row, far_r2, cols, np.maximum, cfg, n_sec)
         beam = np.minimum(beam, np.where(reach > 0, reach + cfg.road_slack, 0.0))
-    return median_filter(beam / cfg.beam_range, size=cfg.median_size, mode="wrap")
+    return circular_median(beam / cfg.beam_range, cfg.median_size)
+
+
+def circular_median(x: np.ndarray, size: int) -> np.ndarray:
+    """(S,) running median of the circular profile x (S,) over `size` samples, exactly
+    scipy.ndimage.median_filter(x, size=size, mode="wrap") (scipy.ndimage costs ~0.4 s to import).
+
+    Sample i's window is x[i - size//2 .. i + size - 1 - size//2], wrapping (for an even size one
+    more sample before i than after); its median is the element of rank size//2 in it, which for an
+    even size is the upper of the two middle ones, as in scipy (no mean of the two).
+    """
+    half = size // 2
+    padded = np.pad(x, (half, size - 1 - half), mode="wrap")             # (S + size - 1,), wraps again if size > S
+    windows = np.lib.stride_tricks.sliding_window_view(padded, size)      # (S, size) view
+    return np.partition(windows, half, axis=1)[:, half]
 
 
 @njit(cache=True)
@@ -128,11 +140,74 @@ def road_angles(xyz: np.ndarray, blocking: np.ndarray, cfg: RoadAnglesConfig,
     # Toe-finding: peaks of the circular profile, each between two toes (its bases) at least
     # min_prominence below it; a cross street beside the road ahead is its own peak.
     tiled = np.concatenate([prof, prof, prof])
-    peaks, props = find_peaks(tiled, height=cfg.open_fraction, prominence=cfg.min_prominence,
-                              width=cfg.min_sector_deg / cfg.sector_deg, rel_height=1.0)
+    peaks, _, _ = toe_peaks(tiled, cfg.open_fraction, cfg.min_prominence, cfg.min_sector_deg / cfg.sector_deg)
     keep = (peaks >= n) & (peaks < 2 * n)
     centres = ((peaks[keep] - n) + 0.5) * cfg.sector_deg % 360.0
     return merge_angles(np.sort(centres), cfg.merge_deg)
+
+
+def toe_peaks(x: np.ndarray, height: float, prominence: float, width: float,
+              rel_height: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Peaks of the profile x (N,) at least `height` high, `prominence` above their higher toe and
+    `width` samples wide at rel_height x prominence below the top: exactly scipy.signal's
+    find_peaks(x, height=height, prominence=prominence, width=width, rel_height=rel_height) (whose
+    import, with scipy.stats, costs ~1.5 s a process). A plateau's peak is its middle sample
+    (rounded down); a plateau at either end of x is no peak.
+
+    Returns peaks (K,) int64 sample indices, left_ips and right_ips (K,) float64: the interpolated
+    samples where each peak's width is measured (find_peaks' properties of the same names).
+    """
+    return _toe_peaks(np.ascontiguousarray(x, dtype=np.float64), float(height), float(prominence), float(width),
+                      float(rel_height))
+
+
+@njit(cache=True)
+def _toe_peaks(x, height, prominence, width, rel_height):
+    n = x.shape[0]
+    peaks = np.zeros(n, dtype=np.int64)
+    left_ips, right_ips = np.zeros(n), np.zeros(n)
+    k = 0
+    i = 1
+    while i < n - 1:   # local maxima, plateaus included (scipy's _local_maxima_1d)
+        if x[i - 1] < x[i]:
+            ahead = i + 1
+            while ahead < n - 1 and x[ahead] == x[i]:
+                ahead += 1
+            if x[ahead] < x[i]:
+                p = (i + ahead - 1) // 2                                 # the plateau's middle, rounded down
+                top = x[p]
+                # prominence: top - the higher of the lowest samples on either side before a higher one
+                j, left_min, left_base = p, top, p
+                while j >= 0 and x[j] <= top:
+                    if x[j] < left_min:
+                        left_min, left_base = x[j], j
+                    j -= 1
+                j, right_min, right_base = p, top, p
+                while j <= n - 1 and x[j] <= top:
+                    if x[j] < right_min:
+                        right_min, right_base = x[j], j
+                    j += 1
+                prom = top - max(left_min, right_min)
+                # width at top - rel_height * prom, between the bases, linearly interpolated
+                level = top - prom * rel_height
+                j = p
+                while left_base < j and level < x[j]:
+                    j -= 1
+                left = float(j)
+                if x[j] < level:
+                    left += (level - x[j]) / (x[j + 1] - x[j])
+                j = p
+                while j < right_base and level < x[j]:
+                    j += 1
+                right = float(j)
+                if x[j] < level:
+                    right -= (level - x[j]) / (x[j - 1] - x[j])
+                if top >= height and prom >= prominence and right - left >= width:
+                    peaks[k], left_ips[k], right_ips[k] = p, left, right
+                    k += 1
+                i = ahead
+        i += 1
+    return peaks[:k], left_ips[:k], right_ips[:k]
 
 
 def merge_angles(angles: np.ndarray, merge_deg: float) -> np.ndarray:
