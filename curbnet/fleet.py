@@ -262,7 +262,7 @@ class DetectTask:
     data: str                  # the sequence folder, as given
     out: str                   # the sequence's output folder
     labels: str                # "gt" or "model"
-    config: object             # DetectorConfig
+    config: dict               # DetectorConfig as config.to_dict gives it (checked; the worker rebuilds it)
     checkpoint: str | None     # RangeNet checkpoint for labels "model" (None: shipped)
     threads: int = 1           # torch threads in the worker
     with_map: bool = True
@@ -270,13 +270,14 @@ class DetectTask:
 
 
 def complete(out: Path, labels: str, config) -> bool:
-    """True if `out` holds a finished run of these labels and config: summary.json (written last)
-    parses, matches them, and every frame it names has its .npz (and map.png if it drew one)."""
+    """True if `out` holds a finished run of these labels and config (a DetectorConfig or its
+    config.to_dict): summary.json (written last) parses, matches them, and every frame it names has
+    its .npz (and map.png if it drew one)."""
     try:
         s = json.loads((Path(out) / "summary.json").read_text())
     except (OSError, ValueError):
         return False
-    if s.get("labels") != labels or s.get("config") != config_mod.to_dict(config):
+    if s.get("labels") != labels or s.get("config") != (config if isinstance(config, dict) else config_mod.to_dict(config)):
         return False
     names = s.get("names") or []
     return (len(names) == s.get("frames") and all((Path(out) / f"{n}.npz").is_file() for n in names)
@@ -296,14 +297,16 @@ def _record(task: DetectTask, status: str, seconds: float = 0.0, summary: dict |
 def detect_task(task: DetectTask) -> dict:
     """Detect one sequence into task.out (written whole or not at all); its run record, never raises
     for bad input: a failure is its record's one-line error."""
+    from .detector import DetectorConfig
     from .io import load_sequence
     from .runner import detect_sequence, make_detector
     t0, c0 = time.perf_counter(), time.process_time()
     try:
+        cfg = config_mod.from_dict(DetectorConfig, task.config)
         seq = load_sequence(task.data, task.sensor)
-        det = make_detector(task.labels, task.config, Path(task.checkpoint) if task.checkpoint else None, task.threads)
+        det = make_detector(task.labels, cfg, Path(task.checkpoint) if task.checkpoint else None, task.threads)
         # detect_sequence writes OUT whole (io.atomic.run_folder: temp beside it, lock, stale temps cleaned)
-        summary = detect_sequence(seq, det, Path(task.out), task.labels, task.config, task.data, task.with_map,
+        summary = detect_sequence(seq, det, Path(task.out), task.labels, cfg, task.data, task.with_map,
                                   progress=False)
     except Exception as exc:   # noqa: BLE001 -- a bad sequence fails alone
         log.debug("sequence %s failed", task.name, exc_info=True)
@@ -326,32 +329,55 @@ def sequence_bytes(path: Path) -> int:
 def worker_preload(labels: str) -> list[str]:
     """Modules a pool's fork server imports once for all its workers: the detector stack, and what
     its first frame and its map would otherwise import in every worker (open3d for registration,
-    ~1.5 s a process; the Agg backend and the truth rule for map.png). With as many workers as
+    ~1.5 s a process; pypcd4 for the organized frames; the Agg backend and the truth rule for map.png). With as many workers as
     cores this saves CPU and memory (pages shared with the fork server), not wall time: the part
     that overlaps the main process's own imports (start_fork_server) is what shortens the run."""
     return (["curbnet.runner", "curbnet.detector", "curbnet.truth", "curbnet.viz.sequence_map", "open3d",
-             "matplotlib.backends.backend_agg"] + (["curbnet.hybrid"] if labels == "model" else []))
+             "matplotlib.backends.backend_agg", "pypcd4"] + (["curbnet.hybrid"] if labels == "model" else []))
+
+
+def load_config(path: str | Path | None) -> dict | tuple[str, str]:
+    """The detector config YAML at `path` (None: the defaults), checked, as config.to_dict gives it
+    (a plain dict: it pickles without the detector stack); for a bad config, (source, problem) of
+    its CurbnetInputError (which does not survive pickling whole)."""
+    from .detector import DetectorConfig
+    try:
+        return config_mod.to_dict(config_mod.load(DetectorConfig, path))
+    except CurbnetInputError as exc:
+        return exc.source, exc.problem
 
 
 def detect_many(paths: Sequence[str | Path], out: Path, labels: str, config, checkpoint: Path | None = None,
                 threads: int = 1, with_map: bool = True, workers: int = 0, scheduler: str | None = None,
                 resume: bool = False, progress: bool = True, sensor: str | None = None) -> dict:
     """Detect every sequence under `paths` into OUT/<name>/ on the chosen executor; writes and
-    returns the run summary OUT/run.json (per sequence: status, frames, seconds, error)."""
+    returns the run summary OUT/run.json (per sequence: status, frames, seconds, error).
+
+    config : a DetectorConfig, or the path of its YAML (None: the defaults), which a local pool's
+        worker loads and checks (load_config) before any task: so `curbnet detect --workers N` never
+        imports the detector stack (seconds of CPU) in this process, only in the pool's fork server.
+    """
     out = Path(out)
     seqs = find_sequences(paths, exclude=out)
-    tasks = [DetectTask(name, str(p), str(out / name), labels, config, str(checkpoint) if checkpoint else None,
-                        threads, with_map, sensor) for name, p in seqs]
-    todo = [t for t in tasks if not (resume and complete(Path(t.out), labels, config))]
-    # longest first: a long sequence started last would run alone at the end while the other workers idle
-    todo.sort(key=lambda t: -sequence_bytes(Path(t.data)))
     t0 = time.perf_counter()
     done: dict[str, dict] = {}
-    if todo:
-        with make_executor(workers, scheduler, worker_preload(labels)) as ex:
+    with make_executor(workers, scheduler, worker_preload(labels)) as ex:
+        if config is None or isinstance(config, (str, Path)):
+            # on a local pool, a worker loads it (a remote Dask worker may not see the file: here)
+            cfg = ex.submit(load_config, config).result() if isinstance(ex, RespawningPool) else load_config(config)
+        else:
+            cfg = config_mod.to_dict(config)
+        if isinstance(cfg, tuple):
+            raise CurbnetInputError(*cfg)
+        tasks = [DetectTask(name, str(p), str(out / name), labels, cfg, str(checkpoint) if checkpoint else None,
+                            threads, with_map, sensor) for name, p in seqs]
+        todo = [t for t in tasks if not (resume and complete(Path(t.out), labels, cfg))]
+        # longest first: a long sequence started last would run alone at the end while the other workers idle
+        todo.sort(key=lambda t: -sequence_bytes(Path(t.data)))
+        if todo:
             recs = run_tasks(ex, detect_task, todo, lambda t, exc: _record(t, "failed", error=error_line(exc)),
                              progress="detect sequences" if progress else "")
-        done = {r["name"]: r for r in recs}
+            done = {r["name"]: r for r in recs}
     records = [done.get(t.name) or _record(t, "skipped", error=None) for t in tasks]
     run = {"command": "detect", "labels": labels, "executor": describe_executor(workers, scheduler),
            "seconds": round(time.perf_counter() - t0, 3),

@@ -11,8 +11,8 @@ from ..fleet import RUN_SUMMARY, complete, detect_many, is_sequence, start_fork_
 from ..io.atomic import RUN_MARKER, check_output_folder
 from .args import positive_int
 
-# The detector stack (curbnet.detector, .runner: scipy, matplotlib, open3d) is imported in run(), not
-# here: with --workers the pool's fork server imports it meanwhile on the other core.
+# The detector stack (curbnet.detector, .runner: scipy, matplotlib, open3d) is imported in run() for one
+# sequence, and never in this process with --workers: the pool's fork server imports it, on the other core.
 
 SENSOR_HELP = ("sensor profile for KITTI .bin and plain .pcd/.ply input: pandar64, hdl64 or a profile YAML "
                "(default: hdl64 for .bin; for clouds sensor.yaml beside them, or one found from a ring field)")
@@ -51,15 +51,16 @@ def run(args: argparse.Namespace) -> int:
     one = len(args.data) == 1 and is_sequence(args.data[0])
     # before the model loads; a many-sequence OUT is marked by its run.json, one sequence's by summary.json
     check_output_folder(args.out, args.data, RUN_MARKER if one else RUN_SUMMARY)
-    if not one and args.workers > 0 and args.scheduler is None:
-        start_fork_server(args.labels)   # its imports overlap this process's
-    from ..detector import DetectorConfig
-    cfg = config_mod.load(DetectorConfig, args.config)
     if one:
-        return _one(args, cfg)
+        from ..detector import DetectorConfig
+        return _one(args, config_mod.load(DetectorConfig, args.config))
     if args.mcap is not None:
         raise CurbnetInputError("--mcap", "logs one sequence; give one sequence folder, not many")
-    res = detect_many(args.data, args.out, args.labels, cfg, args.checkpoint, args.threads, not args.no_map,
+    if args.workers > 0 and args.scheduler is None:
+        start_fork_server(args.labels)   # its imports (seconds) start now, on the other core
+    # the config file, not a DetectorConfig: with --workers a worker loads and checks it, and this
+    # process never imports the detector stack (fleet.detect_many)
+    res = detect_many(args.data, args.out, args.labels, args.config, args.checkpoint, args.threads, not args.no_map,
                       args.workers, args.scheduler, args.resume, sensor=args.sensor)
     for r in res["sequences"]:
         tail = {"ok": f"{r['frames']} frames, {r['seconds']:.1f} s", "skipped": "complete, skipped (--resume)",

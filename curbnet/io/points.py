@@ -16,10 +16,14 @@ points a column or two aside into the gaps next to it; a point that would move m
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..organize import Organized, place_points
 from ..sensors import azimuth_to_column
+
+if TYPE_CHECKING:
+    from ..organize import Organized
 
 MAX_SHIFT_COLS = 5      # columns a point may be moved from its own azimuth bin (0.8 deg at 2240)
 
@@ -101,6 +105,9 @@ def organize_points(xyz: np.ndarray, intensity: np.ndarray, row: np.ndarray, col
     xyz : (N, 3) metres, sensor frame; intensity : (N,) canonical 0..1; row, col : (N,) int64;
     ok : (N,) bool, points to place (finite); pose : (4, 4) sensor -> world (identity if None).
     """
+    # here: curbnet.organize imports scipy.spatial.transform (~0.5 s), and telling a KITTI folder
+    # apart (io.sequence_kind, in a pool's main process too) imports this module
+    from ..organize import place_points
     cell = row * shape[1] + col                                             # (N,) flat index
     return place_points(xyz, np.asarray(intensity, np.float32), cell, ok.copy(), shape,
                         np.eye(4) if pose is None else np.asarray(pose, np.float64))
