@@ -98,6 +98,14 @@ def sweep_columns(azimuth_deg: np.ndarray, row: np.ndarray, ok: np.ndarray, widt
     return col
 
 
+def place_points(*args):
+    """curbnet.organize.place_points, imported on first use: curbnet.organize imports scipy.spatial
+    (~0.5 s), and telling a KITTI folder apart (io.sequence_kind, before a pool's fork server starts)
+    imports this module."""
+    from ..organize import place_points as place
+    return place(*args)
+
+
 def organize_points(xyz: np.ndarray, intensity: np.ndarray, row: np.ndarray, col: np.ndarray, ok: np.ndarray,
                     shape: tuple[int, int], pose: np.ndarray | None = None) -> Organized:
     """Place points into (H, W) cells, the nearest return winning a shared cell (`organize.place_points`).
@@ -105,9 +113,6 @@ def organize_points(xyz: np.ndarray, intensity: np.ndarray, row: np.ndarray, col
     xyz : (N, 3) metres, sensor frame; intensity : (N,) canonical 0..1; row, col : (N,) int64;
     ok : (N,) bool, points to place (finite); pose : (4, 4) sensor -> world (identity if None).
     """
-    # here: curbnet.organize imports scipy.spatial.transform (~0.5 s), and telling a KITTI folder
-    # apart (io.sequence_kind, in a pool's main process too) imports this module
-    from ..organize import place_points
     cell = row * shape[1] + col                                             # (N,) flat index
     return place_points(xyz, np.asarray(intensity, np.float32), cell, ok.copy(), shape,
                         np.eye(4) if pose is None else np.asarray(pose, np.float64))
