@@ -168,6 +168,22 @@ def test_window_edges_repeat_np_interp(seed):
             assert np.array_equal(got[k], _ref_edges(ramp, q + d)), d
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_walked_edges_repeat_np_interp(seed):
+    # The kernels whose queries come sorted walk (kernels._walk) instead of galloping: the same
+    # entries, on collapsed steps (1e-12 m), line breaks, exact hits and queries off both ends.
+    rng = np.random.default_rng(seed)
+    s = np.cumsum(rng.choice([0.0, 1e-12, 0.02, 0.05, 0.3, 100.0], 5000, p=[0.1, 0.05, 0.35, 0.3, 0.19, 0.01]))
+    ramp = s + np.arange(s.size) * 1e-9
+    c = np.zeros((7, s.size + 1))
+    rows = np.sort(rng.choice(s.size, 700, replace=False))
+    for near, far in ((0.1, 2.4), (0.0, 1e-9), (0.05, 1e6)):
+        for q in (s, s[rows], s[::-1].copy(), ramp):     # sorted, a subset, unsorted, the ramp itself
+            win = K.road_line_rows(ramp, q, c, np.zeros(0, np.int64), near, far, 2, 0.15, 0.02, 0.5, True)[0]
+            for k, d in enumerate((-far, -near, near, far)):
+                assert np.array_equal(win[k], _ref_edges(ramp, q + d)), d
+
+
 @pytest.mark.parametrize("ring", [True, False])
 def test_line_arc_kernel_matches_numpy(ring):
     p, line, col = _rings(3)

@@ -52,6 +52,41 @@ def _edge(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
     return int(math.ceil(f)), j
 
 
+@njit(inline="always")
+def _walk(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
+    """_edge for queries that come sorted: the interval j (ramp[j] <= x < ramp[j+1]) walked on from
+    the previous query's, 16 entries then one at a time (no binary search: on the 1-3 entries
+    between sorted queries its branches cost more than the walk). Any order is exact, but a query
+    below the previous one walks from the start. Inlined into each kernel: as a called helper
+    the four searches of road_line_rows measured slower (see there); with a galloping fallback
+    after the walk, slower too (KITTI class edges 2.1 -> 3.3 ms).
+
+    The entry is _edge's ceil(slope (x - ramp[j]) + j); where x lies at least 1e-4 of the
+    interval from both of its ends that is j + 1 exactly (the sum rounds to within 2^-30 of a
+    value strictly between j and j + 1 for any j below 2^22), so the division is skipped.
+    """
+    m = ramp.shape[0]
+    if x > ramp[m - 1]:
+        return m, j
+    if x < ramp[0]:
+        return 0, j
+    if x == ramp[m - 1]:
+        return m - 1, j
+    if j < 0 or j > m - 2 or ramp[j] > x:
+        j = 0
+    while j + 16 < m and ramp[j + 16] <= x:
+        j += 16
+    while ramp[j + 1] <= x:                                     # ends: x < ramp[m - 1]
+        j += 1
+    d = ramp[j + 1] - ramp[j]
+    e = x - ramp[j]
+    if e == 0.0:
+        return j, j
+    if j < 4194304 and e >= 1e-4 * d and e <= (1.0 - 1e-4) * d:
+        return j + 1, j
+    return int(math.ceil(1.0 / d * e + float(j))), j
+
+
 @njit(cache=True)
 def window_edges(ramp: np.ndarray, q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """(D, Q) int64 entry index of q + d for each offset d (m) and query q (m, any order; sorted is fastest).
@@ -197,8 +232,8 @@ def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, c_raised:
     j1 = 0
     for k in range(r):
         i = k if all_rows else rows[k]
-        i0, j0 = _edge(ramp, s[i] + -far, j0)
-        i1, j1 = _edge(ramp, s[i] + far, j1)
+        i0, j0 = _walk(ramp, s[i] + -far, j0)
+        i1, j1 = _walk(ramp, s[i] + far, j1)
         n_up = c_raised[i1] - c_raised[i0]
         if n_up > 0 and n_up < i1 - i0:
             out[n] = i
@@ -252,14 +287,15 @@ def road_line_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, bad: np.ndarr
     vals = np.empty((4, r))
     road_after = np.empty(r, dtype=np.bool_)
     check_bad = bad.shape[0] > 0
-    j = np.zeros(4, dtype=np.int64)
+    j0 = j1 = j2 = j3 = 0
     for i in range(r):
-        # The four edges are written out here and in before_resid_rows: a shared @njit helper
-        # (tuple return, j passed in) measured 2 ms a frame slower on 002 (features 10.9 -> 13.2 ms).
-        b0, j[0] = _edge(ramp, q[i] + -far, j[0])
-        b1, j[1] = _edge(ramp, q[i] + -near, j[1])
-        a0, j[2] = _edge(ramp, q[i] + near, j[2])
-        a1, j[3] = _edge(ramp, q[i] + far, j[3])
+        # The four edges are written out here and in before_resid_rows: a shared @njit helper for
+        # the four (tuple return, j passed in) measured 2 ms a frame slower on 002 (features
+        # 10.9 -> 13.2 ms); _walk, inlined, walks on from each edge's previous interval.
+        b0, j0 = _walk(ramp, q[i] + -far, j0)
+        b1, j1 = _walk(ramp, q[i] + -near, j1)
+        a0, j2 = _walk(ramp, q[i] + near, j2)
+        a1, j3 = _walk(ramp, q[i] + far, j3)
         win[0, i], win[1, i], win[2, i], win[3, i] = b0, b1, a0, a1
         ok = (b1 - b0 >= min_pts) and (a1 - a0 >= min_pts)
         if check_bad:
@@ -448,12 +484,12 @@ def before_resid_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, near: floa
     r = q.shape[0]
     resid = np.empty(r)
     enough = np.empty(r, dtype=np.bool_)
-    j = np.zeros(4, dtype=np.int64)
+    j0 = j1 = j2 = j3 = 0
     for i in range(r):
-        b0, j[0] = _edge(ramp, q[i] + -far, j[0])
-        b1, j[1] = _edge(ramp, q[i] + -near, j[1])
-        a0, j[2] = _edge(ramp, q[i] + near, j[2])
-        a1, j[3] = _edge(ramp, q[i] + far, j[3])
+        b0, j0 = _walk(ramp, q[i] + -far, j0)
+        b1, j1 = _walk(ramp, q[i] + -near, j1)
+        a0, j2 = _walk(ramp, q[i] + near, j2)
+        a1, j3 = _walk(ramp, q[i] + far, j3)
         enough[i] = (b1 - b0 >= min_pts) and (a1 - a0 >= min_pts)
         resid[i] = _side_fit(c, b0, b1, max_slope)[5] if enough[i] else np.nan
     return resid, enough
