@@ -27,10 +27,10 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .curb_foot import RoadLines, find_feet, foot_points
-from .kernels import before_resid_rows, class_edge_rows, line_sums_kernel, road_line_rows
+from .kernels import before_resid_rows, class_edge_rows, line_sums_kernel, road_line_rows, step_limit_rows
 from .line_windows import DENSE, SideWindows, WindowEdges, thin_rows, window_rows, window_sum
 from .ring_continuity import line_arc
-from .road_line import LineSums, RoadLineStep, levels_off, line_noise, side_fit, sides_cover, step_limit
+from .road_line import LineSums, RoadLineStep, line_noise, side_fit
 
 if TYPE_CHECKING:
     from .config import FeatureConfig
@@ -215,27 +215,19 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         delta = np.zeros(m)
         delta[rows] = step
         at = lambda e: np.searchsorted(rows, e)                 # noqa: E731, entries -> positions in rows
-    c_raised = csum[6] if raised is not None else None          # (M+1,) prefix sums of raised entries
+
+    win = np.stack([w.b0, w.b1, w.a0, w.a1])                    # (4, R) int64 side window edges
+    share = float(cfg.raised_share) if raised is not None else 0.0
 
     def limit(c: np.ndarray) -> np.ndarray:                     # (C,) m, lower limits of entries c
-        q = at(c)
-        lim = step_limit(se[q], noise[c], np.hypot(p[c, 0], p[c, 1]), cfg)
-        if scale is not None:
-            lim = lim * scale[c]
-        ok = sides_cover(sums, w, q, cfg) if cfg.side_cover > 0 else np.ones(c.shape[0], dtype=bool)
-        if cfg.level_ratio > 0:
-            ok &= levels_off(sums, edges, w, q, road_after[q], grade[q], step[q], cfg)
-        if c_raised is not None and cfg.raised_share > 0:
-            # The classes agree with the step: the raised side is mostly sidewalk / ground, the
-            # road side mostly road (on-road cells that are not raised classes are drivable).
-            wq = w.take(q)
-            after = road_after[q]
-            r0, r1 = np.where(after, wq.b0, wq.a0), np.where(after, wq.b1, wq.a1)   # raised side window
-            d0, d1 = np.where(after, wq.a0, wq.b0), np.where(after, wq.a1, wq.b1)   # road side window
-            n_r, n_d = np.maximum(r1 - r0, 1), np.maximum(d1 - d0, 1)
-            ok &= window_sum(c_raised, r0, r1) >= cfg.raised_share * n_r
-            ok &= n_d - window_sum(c_raised, d0, d1) >= cfg.raised_share * n_d
-        return np.where(ok, lim, np.inf)
+        # road_line.step_limit (times scale) where sides_cover, levels_off and the class shares
+        # pass (the raised side mostly sidewalk / ground, the road side mostly road), in one
+        # compiled pass (kernels.step_limit_rows).
+        return step_limit_rows(c, at(c), p[:, 0], p[:, 1], sums.u, noise, np.zeros(0) if scale is None else scale,
+                               win, se, road_after, grade, step, edges.ramp, edges.q, csum, float(cfg.height_min),
+                               float(cfg.step_t), float(cfg.height_min_per_m), float(cfg.height_min_from),
+                               float(cfg.side_cover), float(cfg.side_near), float(cfg.side_far),
+                               float(cfg.level_ratio), int(cfg.min_side_points), bool(cfg.level_needs_outer), share)
     # One peak per crossing: a step is the largest passing one within +-side_far (a gutter seen
     # from the crown side 1-2 m before the face is the same curb).
     peak = _peaks(delta, limit, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg)   # (P,) entries

@@ -493,3 +493,69 @@ def before_resid_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, near: floa
         enough[i] = (b1 - b0 >= min_pts) and (a1 - a0 >= min_pts)
         resid[i] = _side_fit(c, b0, b1, max_slope)[5] if enough[i] else np.nan
     return resid, enough
+
+
+@njit(cache=True)
+def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, noise: np.ndarray,
+                    scale: np.ndarray, win: np.ndarray, se: np.ndarray, road_after: np.ndarray, grade: np.ndarray,
+                    step: np.ndarray, ramp: np.ndarray, sq: np.ndarray, cs: np.ndarray, height_min: float,
+                    step_t: float, per_m: float, from_m: float, side_cover: float, near: float, far: float,
+                    level_ratio: float, min_pts: int, needs_outer: bool, raised_share: float) -> np.ndarray:
+    """The lower limits of C candidate entries c, at positions q among the R rows of the side windows
+    win (4, R) (road_line_rows'), inf where a test fails, in one pass (height_step.line_candidates'
+    limit: road_line.step_limit, times scale, where road_line.sides_cover, road_line.levels_off and
+    the class shares pass; see their docstrings):
+
+        limit = max(height_min, step_t sigma se) + per_m (range - from_m)+
+
+    x, y, u, noise, scale (M,) per entry (scale empty: none); se, road_after, grade, step (R,) per
+    row; sq (R,) m the rows' arc (ramp's entries of sq -+ 2 side_far bound the outer windows);
+    cs (7, M+1) prefix sums (line_sums_kernel; row 6 the raised classes, used with raised_share > 0).
+    Queries come sorted (c sorted): the outer windows' edges walk (_walk).
+    """
+    n_c = c.shape[0]
+    m = u.shape[0]
+    out = np.empty(n_c)
+    have_scale = scale.shape[0] > 0
+    need = side_cover * (far - near)                            # m, sides_cover
+    j0 = j1 = 0
+    for k in range(n_c):
+        e, r = c[k], q[k]
+        b0, b1, a0, a1 = win[0, r], win[1, r], win[2, r], win[3, r]
+        after = road_after[r]
+        # step_limit: np.maximum(height_min, v) (NaN propagates as there)
+        v = step_t * noise[e] * se[r]
+        lim = v if (v > height_min or v != v) else height_min
+        if per_m > 0:
+            rng_m = math.hypot(x[e], y[e])
+            lim = lim + per_m * max(rng_m - from_m, 0.0)
+        if have_scale:
+            lim = lim * scale[e]
+        ok = True
+        if side_cover > 0:
+            span_b = u[min(max(b1 - 1, 0), m - 1)] - u[min(max(b0, 0), m - 1)]
+            span_a = u[min(max(a1 - 1, 0), m - 1)] - u[min(max(a0, 0), m - 1)]
+            ok = span_b >= need and span_a >= need
+        if level_ratio > 0:
+            # levels_off: the raised side's window and the one beyond it.
+            i0, i1 = (b0, b1) if after else (a0, a1)
+            if after:
+                o0, j0 = _walk(ramp, sq[r] + -2 * far, j0)
+                o1 = b0
+            else:
+                o0 = a1
+                o1, j1 = _walk(ramp, sq[r] + 2 * far, j1)
+            n_in, n_out = max(i1 - i0, 1), max(o1 - o0, 1)
+            z_in, z_out = (cs[2, i1] - cs[2, i0]) / n_in, (cs[2, o1] - cs[2, o0]) / n_out
+            u_in, u_out = (cs[0, i1] - cs[0, i0]) / n_in, (cs[0, o1] - cs[0, o0]) / n_out
+            excess = (z_out - z_in) - max(grade[r], 0.0) * abs(u_out - u_in)
+            flat = excess <= level_ratio * step[r]
+            ok = ok and ((not needs_outer) if o1 - o0 < min_pts else flat)
+        if raised_share > 0:
+            r0, r1 = (b0, b1) if after else (a0, a1)            # raised side window
+            d0, d1 = (a0, a1) if after else (b0, b1)            # road side window
+            n_r, n_d = max(r1 - r0, 1), max(d1 - d0, 1)
+            ok = ok and (cs[6, r1] - cs[6, r0]) >= raised_share * n_r
+            ok = ok and n_d - (cs[6, d1] - cs[6, d0]) >= raised_share * n_d
+        out[k] = lim if ok else np.inf
+    return out

@@ -19,7 +19,9 @@ std of the road-side line fits along the whole line, times the standard error of
     se = sigma sqrt(1/n_A + 1/n_B + (mean u_A - mean u_B)^2 / S_uu,B),
 
 so a smooth near ring passes a 3 cm curb while a noisy far ring needs more (`step_limit`).
-Everything comes from prefix sums and window sums: no per-window fits.
+Everything comes from prefix sums and window sums: no per-window fits. The detector runs the
+compiled kernels (kernels.road_line_rows, kernels.step_limit_rows); the NumPy functions here are
+their references (tests/stages/test_feature_kernels.py).
 """
 from __future__ import annotations
 
