@@ -299,8 +299,9 @@ class CurbDetector:
             if not np.isfinite(coef).all() or not inl.any():
                 continue
             xs = x[inl]
-            span = (xr >= xs.min()) & (xr <= xs.max())
-            near |= span & (np.abs(yr - np.polyval(coef, xr)) <= self.config.fit_band_m)
+            # The curve only where it has data: polyval per element, so on the span's cells alone.
+            span = np.flatnonzero((xr >= xs.min()) & (xr <= xs.max()))
+            near[span] |= np.abs(yr[span] - np.polyval(coef, xr[span])) <= self.config.fit_band_m
         out.reshape(-1)[cells[near]] = True
         return out
 

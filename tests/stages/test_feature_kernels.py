@@ -376,3 +376,23 @@ def test_step_limit_rows_match_road_line(cfg):
                                 cfg.raised_share)
         assert np.array_equal(got, want)
         assert np.isfinite(got).any() and (cfg.level_ratio == 0 or not np.isfinite(got).all())   # tests off: all pass
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_neighbour_sums_match_bincount(seed):
+    from scipy.spatial import cKDTree
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-20, 20, (400, 2))
+    line = rng.integers(0, 30, 400)
+    pairs = cKDTree(xy).query_pairs(2.0, output_type="ndarray")
+    p = xy.shape[0]
+    i = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(p)])      # the NumPy version's neighbour list
+    j = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(p)])
+    x, y = xy[j, 0], xy[j, 1]
+    want = [np.bincount(i, minlength=p).astype(np.float64), np.bincount(i, line[j] != line[i], minlength=p)]
+    want += [np.bincount(i, v, minlength=p) for v in (x, y, x * x, x * y, y * y)]
+    got = K.neighbour_sums(pairs, xy, line)
+    assert pairs.shape[0] > 500
+    for g, w in zip(got, want):
+        assert np.array_equal(g, w)
+    assert np.array_equal(K.neighbour_sums(np.zeros((0, 2), np.int64), xy, line)[0], np.ones(p))

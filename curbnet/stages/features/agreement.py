@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .kernels import neighbour_sums
+
 if TYPE_CHECKING:
     from .config import FeatureConfig
 
@@ -44,13 +46,7 @@ def line_agreement(xy: np.ndarray, line: np.ndarray, cfg: FeatureConfig) -> np.n
         return np.ones(p, dtype=bool)
     from scipy.spatial import cKDTree
     pairs = cKDTree(xy).query_pairs(cfg.agree_m, output_type="ndarray")   # (E, 2) i < j
-    i = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(p)])          # (2E + P,) each crossing and
-    j = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(p)])          # its neighbours, itself included
-    x, y = xy[j, 0], xy[j, 1]
-
-    def total(v):
-        return np.bincount(i, v, minlength=p)
-    n = np.bincount(i, minlength=p).astype(np.float64)                    # (P,) neighbours incl. itself
-    other = np.bincount(i, line[j] != line[i], minlength=p)              # (P,) of them on other lines
-    big, small = principal_stds(n, total(x), total(y), total(x * x), total(x * y), total(y * y))
+    # Over each crossing's neighbours, itself included: count, count on other lines, x, y, x^2, xy, y^2.
+    n, other, *sums = neighbour_sums(pairs, np.ascontiguousarray(xy, dtype=np.float64), np.asarray(line, np.int64))
+    big, small = principal_stds(n, *sums)
     return (n >= cfg.agree_min) & (other >= cfg.agree_other) & (small <= cfg.agree_tol) & (big >= cfg.agree_extent)

@@ -559,3 +559,34 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
             ok = ok and n_d - (cs[6, d1] - cs[6, d0]) >= raised_share * n_d
         out[k] = lim if ok else np.inf
     return out
+
+
+@njit(cache=True)
+def neighbour_sums(pairs: np.ndarray, xy: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """(7, P) sums over each of P points' neighbours, itself included (agreement.line_agreement):
+    count, count on other lines, x, y, x^2, x y, y^2.
+
+    pairs (E, 2) the neighbour pairs i < j (cKDTree.query_pairs); xy (P, 2) m; line (P,) int64.
+    The sums run in np.bincount's order over the neighbour list [pairs i -> j, pairs j -> i, each
+    point itself], so they are its, to the bit.
+    """
+    p = xy.shape[0]
+    e = pairs.shape[0]
+    out = np.zeros((7, p))
+    for block in range(3):
+        for k in range(p if block == 2 else e):
+            if block == 0:
+                i, j = pairs[k, 0], pairs[k, 1]
+            elif block == 1:
+                i, j = pairs[k, 1], pairs[k, 0]
+            else:
+                i, j = k, k
+            x, y = xy[j, 0], xy[j, 1]
+            out[0, i] += 1.0
+            out[1, i] += 1.0 if line[j] != line[i] else 0.0
+            out[2, i] += x
+            out[3, i] += y
+            out[4, i] += x * x
+            out[5, i] += x * y
+            out[6, i] += y * y
+    return out
