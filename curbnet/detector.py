@@ -115,9 +115,13 @@ def foot_weights(feat, column_weight: float) -> np.ndarray:
     # crossings of one ring gap are one observation, so column crossings whose feet share a
     # COLUMN_CELL_M square share column_weight.
     col = np.bincount(of[fit], feat.foot_ring.reshape(-1)[cells[fit]], minlength=n.size) == 0   # (P,) column crossings
-    key = np.floor(feat.cross_xy / COLUMN_CELL_M).astype(np.int64)      # (P, 2)
-    _, inv, cnt = np.unique(key[col], axis=0, return_inverse=True, return_counts=True)
-    share[col] *= column_weight / cnt[inv.reshape(-1)]
+    key = np.floor(feat.cross_xy[col] / COLUMN_CELL_M).astype(np.int64)   # (C, 2) squares
+    if key.shape[0]:
+        # One int64 per square (np.unique over rows sorts structured rows: ten times slower).
+        key = key - key.min(axis=0)
+        _, inv, cnt = np.unique(key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1], return_inverse=True,
+                                return_counts=True)
+        share[col] *= column_weight / cnt[inv]
     out[cells[fit]] = share[of[fit]]
     return out
 
