@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..config import require, require_non_negative, require_positive
 
@@ -100,9 +101,8 @@ def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None 
     if not plausible.any():
         return none
     coef = coef[plausible]
-    xs, ys = x[score_idx], y[score_idx]
-    pred = coef[:, :1] * xs ** 2 + coef[:, 1:2] * xs + coef[:, 2:]                     # (K', S) m
-    score = ((np.abs(pred - ys) <= cfg.max_distance) * w[score_idx]).sum(axis=1)
+    # (K',) weighted inliers of each hypothesis among the scored points (hypothesis_scores).
+    score = hypothesis_scores(coef, x[score_idx], y[score_idx], w[score_idx], float(cfg.max_distance))
     best = coef[int(np.argmax(score))]
     inl = np.abs(np.polyval(best, x) - y) <= cfg.max_distance
     for _ in range(2):  # refit on the inliers, re-select (weighted least squares)
@@ -114,6 +114,91 @@ def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None 
     ok = ok and np.abs(x[inl]).min() <= cfg.max_reach_gap and x[inl].max() >= -cfg.max_behind
     ok = ok and abs(best[0]) <= cfg.max_curvature and abs(best[1]) <= cfg.max_slope
     return (best, inl) if ok else none
+
+
+@njit(cache=True)
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """a[lo:lo+n], n <= 128, summed as NumPy sums such a block: in 8 running sums (n >= 8)."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    end = n - n % 8
+    while i < end:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise_sum(a: np.ndarray) -> float:
+    """a summed as NumPy's add.reduce sums a contiguous row: blocks of up to 128 (_block_sum), a
+    longer run as the sum of its halves split at a multiple of 8. The halving walks an explicit
+    stack (a recursive @njit function crashed when loaded from numba's cache)."""
+    lo_st = np.empty(64, dtype=np.int64)                        # pending runs: start, length,
+    n_st = np.empty(64, dtype=np.int64)                         # children pushed (0, 1, 2)
+    st = np.zeros(64, dtype=np.int64)
+    vals = np.empty(64)                                         # finished sums, left to right
+    sp, vp = 1, 0
+    lo_st[0], n_st[0], st[0] = 0, a.shape[0], 0
+    while sp > 0:
+        t = sp - 1
+        lo, n = lo_st[t], n_st[t]
+        if n <= 128:
+            vals[vp] = _block_sum(a, lo, n)
+            vp += 1
+            sp -= 1
+            continue
+        n2 = n // 2
+        n2 -= n2 % 8
+        if st[t] < 2:                                           # push the left half, then the right
+            lo_st[sp], n_st[sp], st[sp] = (lo, n2, 0) if st[t] == 0 else (lo + n2, n - n2, 0)
+            st[t] += 1
+            sp += 1
+        else:                                                   # both halves done: left + right
+            vals[vp - 2] = vals[vp - 2] + vals[vp - 1]
+            vp -= 1
+            sp -= 1
+    return vals[0]
+
+
+@njit(cache=True)
+def hypothesis_scores(coef: np.ndarray, xs: np.ndarray, ys: np.ndarray, ws: np.ndarray, max_distance: float
+                      ) -> np.ndarray:
+    """(K,) weighted inlier count of K hypotheses (K, 3) (a, b, c) over S points xs, ys, ws (S,):
+
+        score_k = sum_j [|a_k x_j^2 + b_k x_j + c_k - y_j| <= max_distance] w_j
+
+    in one pass without the (K, S) arrays, to the bit what NumPy's
+    ((np.abs(pred - ys) <= d) * ws).sum(axis=1) gives (the same products, NumPy's pairwise sum;
+    tests/stages/test_fitting.py cross-checks them).
+    """
+    k, s = coef.shape[0], xs.shape[0]
+    xs2 = xs * xs                                               # m^2, as xs ** 2
+    row = np.empty(s)
+    out = np.empty(k)
+    for i in range(k):
+        a, b, c = coef[i, 0], coef[i, 1], coef[i, 2]
+        for j in range(s):
+            pred = (a * xs2[j] + b * xs[j]) + c
+            row[j] = (1.0 if abs(pred - ys[j]) <= max_distance else 0.0) * ws[j]
+        out[i] = 0.0 + _pairwise_sum(row)
+    return out
 
 
 def _design(x: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from curbnet.stages.fitting import FitConfig, ransac_quadratic
 
@@ -80,3 +81,18 @@ def test_curvature_prior_keeps_a_short_far_stretch_straight():
     loose, _ = ransac_quadratic(xy, FitConfig(curvature_std=0.0))
     prior, _ = ransac_quadratic(xy, FitConfig())
     assert abs(prior[0]) < abs(loose[0]) and abs(np.polyval(prior, 0.0) - 5.0) < 0.1
+
+
+@pytest.mark.parametrize("s", [1, 7, 8, 9, 100, 128, 129, 300, 999, 1000, 5000])
+def test_hypothesis_scores_match_numpy(s):
+    # The compiled scores repeat NumPy's products and its pairwise row sums, to the bit.
+    from curbnet.stages.fitting import hypothesis_scores
+    rng = np.random.default_rng(s)
+    xs, ys = rng.uniform(-30, 30, s), rng.uniform(-8, 8, s)
+    ws = rng.uniform(0.01, 1.0, s) / rng.integers(1, 50, s)
+    coef = np.column_stack([rng.normal(0, 0.002, 90), rng.normal(0, 0.1, 90), rng.uniform(-8, 8, 90)])
+    coef[:10] = np.polyfit(xs, ys, 2) if s > 3 else coef[:10]              # some hypotheses with many inliers
+    want = ((np.abs(coef[:, :1] * xs ** 2 + coef[:, 1:2] * xs + coef[:, 2:] - ys) <= 3.0) * ws).sum(axis=1)
+    got = hypothesis_scores(coef, xs, ys, ws, 3.0)
+    assert np.array_equal(got, want)
+    assert (want > 0).any()
