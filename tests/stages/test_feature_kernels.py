@@ -170,7 +170,7 @@ def test_window_edges_repeat_np_interp(seed):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_walked_edges_repeat_np_interp(seed):
-    # The kernels whose queries come sorted walk (kernels._walk) instead of galloping: the same
+    # The kernels walk their sorted queries on (kernels._edge, the division skipped mid-interval): the same
     # entries, on collapsed steps (1e-12 m), line breaks, exact hits and queries off both ends.
     rng = np.random.default_rng(seed)
     s = np.cumsum(rng.choice([0.0, 1e-12, 0.02, 0.05, 0.3, 100.0], 5000, p=[0.1, 0.05, 0.35, 0.3, 0.19, 0.01]))

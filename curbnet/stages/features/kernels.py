@@ -15,53 +15,20 @@ import math
 import numpy as np
 from numba import njit
 
-@njit(cache=True)
+@njit(inline="always")
 def _edge(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
     """Entry index of x in the strictly increasing ramp, as ceil(np.interp(x, ramp, arange(M), 0, M)),
-    and the interval j (ramp[j] <= x < ramp[j+1]) to start the next search from."""
-    m = ramp.shape[0]
-    if x > ramp[m - 1]:
-        return m, j
-    if x < ramp[0]:
-        return 0, j
-    if x == ramp[m - 1]:
-        return m - 1, j
-    # np.interp's search: ramp[j] <= x < ramp[j + 1], galloping on from the previous query's
-    # interval (queries come sorted), then a binary search within the last stride.
-    if j < 0 or j > m - 2 or ramp[j] > x:
-        j = 0
-    lo, hi, stride = j, j + 1, 1                                # ramp[lo] <= x
-    while hi < m - 1 and ramp[hi] <= x:
-        lo = hi
-        stride *= 2
-        hi = lo + stride
-    hi = min(hi, m - 1)                                         # ramp[lo] <= x < ramp[hi] (ramp[m-1] > x)
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if ramp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    j = lo
-    if ramp[j] == x:
-        return j, j
-    # np.interp: slope = (fp[j+1] - fp[j]) / (xp[j+1] - xp[j]) with fp[j] = j, then
-    # f = slope (x - xp[j]) + fp[j]; the entry is ceil(f).
-    slope = 1.0 / (ramp[j + 1] - ramp[j])
-    f = slope * (x - ramp[j]) + float(j)
-    return int(math.ceil(f)), j
+    and the interval j (ramp[j] <= x < ramp[j+1]) to start the next search from.
 
+    np.interp's interval, walked on from the previous query's (queries come sorted), 16 entries
+    then one at a time: on the 1-3 entries between sorted queries a galloping binary search's
+    branches cost more (KITTI class edges 3.4 -> 2.3 ms walking; a walk with a galloping fallback
+    3.3 ms). Any order is exact, but a query below the previous one walks from the start.
+    Inlined into each kernel: as a called helper the four searches of road_line_rows measured
+    slower (see there).
 
-@njit(inline="always")
-def _walk(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
-    """_edge for queries that come sorted: the interval j (ramp[j] <= x < ramp[j+1]) walked on from
-    the previous query's, 16 entries then one at a time (no binary search: on the 1-3 entries
-    between sorted queries its branches cost more than the walk). Any order is exact, but a query
-    below the previous one walks from the start. Inlined into each kernel: as a called helper
-    the four searches of road_line_rows measured slower (see there); with a galloping fallback
-    after the walk, slower too (KITTI class edges 2.1 -> 3.3 ms).
-
-    The entry is _edge's ceil(slope (x - ramp[j]) + j); where x lies at least 1e-4 of the
+    np.interp: slope = (fp[j+1] - fp[j]) / (xp[j+1] - xp[j]) with fp[j] = j, then
+    f = slope (x - xp[j]) + fp[j]; the entry is ceil(f). Where x lies at least 1e-4 of the
     interval from both of its ends that is j + 1 exactly (the sum rounds to within 2^-30 of a
     value strictly between j and j + 1 for any j below 2^22), so the division is skipped.
     """
@@ -232,8 +199,8 @@ def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, c_raised:
     j1 = 0
     for k in range(r):
         i = k if all_rows else rows[k]
-        i0, j0 = _walk(ramp, s[i] + -far, j0)
-        i1, j1 = _walk(ramp, s[i] + far, j1)
+        i0, j0 = _edge(ramp, s[i] + -far, j0)
+        i1, j1 = _edge(ramp, s[i] + far, j1)
         n_up = c_raised[i1] - c_raised[i0]
         if n_up > 0 and n_up < i1 - i0:
             out[n] = i
@@ -291,11 +258,11 @@ def road_line_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, bad: np.ndarr
     for i in range(r):
         # The four edges are written out here and in before_resid_rows: a shared @njit helper for
         # the four (tuple return, j passed in) measured 2 ms a frame slower on 002 (features
-        # 10.9 -> 13.2 ms); _walk, inlined, walks on from each edge's previous interval.
-        b0, j0 = _walk(ramp, q[i] + -far, j0)
-        b1, j1 = _walk(ramp, q[i] + -near, j1)
-        a0, j2 = _walk(ramp, q[i] + near, j2)
-        a1, j3 = _walk(ramp, q[i] + far, j3)
+        # 10.9 -> 13.2 ms); _edge, inlined, walks on from each edge's previous interval.
+        b0, j0 = _edge(ramp, q[i] + -far, j0)
+        b1, j1 = _edge(ramp, q[i] + -near, j1)
+        a0, j2 = _edge(ramp, q[i] + near, j2)
+        a1, j3 = _edge(ramp, q[i] + far, j3)
         win[0, i], win[1, i], win[2, i], win[3, i] = b0, b1, a0, a1
         ok = (b1 - b0 >= min_pts) and (a1 - a0 >= min_pts)
         if check_bad:
@@ -486,10 +453,10 @@ def before_resid_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, near: floa
     enough = np.empty(r, dtype=np.bool_)
     j0 = j1 = j2 = j3 = 0
     for i in range(r):
-        b0, j0 = _walk(ramp, q[i] + -far, j0)
-        b1, j1 = _walk(ramp, q[i] + -near, j1)
-        a0, j2 = _walk(ramp, q[i] + near, j2)
-        a1, j3 = _walk(ramp, q[i] + far, j3)
+        b0, j0 = _edge(ramp, q[i] + -far, j0)
+        b1, j1 = _edge(ramp, q[i] + -near, j1)
+        a0, j2 = _edge(ramp, q[i] + near, j2)
+        a1, j3 = _edge(ramp, q[i] + far, j3)
         enough[i] = (b1 - b0 >= min_pts) and (a1 - a0 >= min_pts)
         resid[i] = _side_fit(c, b0, b1, max_slope)[5] if enough[i] else np.nan
     return resid, enough
@@ -511,7 +478,7 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
     x, y, u, noise, scale (M,) per entry (scale empty: none); se, road_after, grade, step (R,) per
     row; sq (R,) m the rows' arc (ramp's entries of sq -+ 2 side_far bound the outer windows);
     cs (7, M+1) prefix sums (line_sums_kernel; row 6 the raised classes, used with raised_share > 0).
-    Queries come sorted (c sorted): the outer windows' edges walk (_walk).
+    Queries come sorted (c sorted): the outer windows' edges walk (_edge).
     """
     n_c = c.shape[0]
     m = u.shape[0]
@@ -540,11 +507,11 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
             # levels_off: the raised side's window and the one beyond it.
             i0, i1 = (b0, b1) if after else (a0, a1)
             if after:
-                o0, j0 = _walk(ramp, sq[r] + -2 * far, j0)
+                o0, j0 = _edge(ramp, sq[r] + -2 * far, j0)
                 o1 = b0
             else:
                 o0 = a1
-                o1, j1 = _walk(ramp, sq[r] + 2 * far, j1)
+                o1, j1 = _edge(ramp, sq[r] + 2 * far, j1)
             n_in, n_out = max(i1 - i0, 1), max(o1 - o0, 1)
             z_in, z_out = (cs[2, i1] - cs[2, i0]) / n_in, (cs[2, o1] - cs[2, o0]) / n_out
             u_in, u_out = (cs[0, i1] - cs[0, i0]) / n_in, (cs[0, o1] - cs[0, o0]) / n_out
