@@ -15,10 +15,23 @@ import math
 import numpy as np
 from numba import njit
 
-@njit(cache=True)
+@njit(inline="always")
 def _edge(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
     """Entry index of x in the strictly increasing ramp, as ceil(np.interp(x, ramp, arange(M), 0, M)),
-    and the interval j (ramp[j] <= x < ramp[j+1]) to start the next search from."""
+    and the interval j (ramp[j] <= x < ramp[j+1]) to start the next search from.
+
+    np.interp's interval, walked on from the previous query's (queries come sorted), 16 entries
+    then one at a time: on the 1-3 entries between sorted queries a galloping binary search's
+    branches cost more (KITTI class edges 3.4 -> 2.3 ms walking; a walk with a galloping fallback
+    3.3 ms). Any order is exact, but a query below the previous one walks from the start.
+    Inlined into each kernel: as a called helper the four searches of road_line_rows measured
+    slower (see there).
+
+    np.interp: slope = (fp[j+1] - fp[j]) / (xp[j+1] - xp[j]) with fp[j] = j, then
+    f = slope (x - xp[j]) + fp[j]; the entry is ceil(f). Where x lies at least 1e-4 of the
+    interval from both of its ends that is j + 1 exactly (the sum rounds to within 2^-30 of a
+    value strictly between j and j + 1 for any j below 2^22), so the division is skipped.
+    """
     m = ramp.shape[0]
     if x > ramp[m - 1]:
         return m, j
@@ -26,30 +39,19 @@ def _edge(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
         return 0, j
     if x == ramp[m - 1]:
         return m - 1, j
-    # np.interp's search: ramp[j] <= x < ramp[j + 1], galloping on from the previous query's
-    # interval (queries come sorted), then a binary search within the last stride.
     if j < 0 or j > m - 2 or ramp[j] > x:
         j = 0
-    lo, hi, stride = j, j + 1, 1                                # ramp[lo] <= x
-    while hi < m - 1 and ramp[hi] <= x:
-        lo = hi
-        stride *= 2
-        hi = lo + stride
-    hi = min(hi, m - 1)                                         # ramp[lo] <= x < ramp[hi] (ramp[m-1] > x)
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if ramp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    j = lo
-    if ramp[j] == x:
+    while j + 16 < m and ramp[j + 16] <= x:
+        j += 16
+    while ramp[j + 1] <= x:                                     # ends: x < ramp[m - 1]
+        j += 1
+    d = ramp[j + 1] - ramp[j]
+    e = x - ramp[j]
+    if e == 0.0:
         return j, j
-    # np.interp: slope = (fp[j+1] - fp[j]) / (xp[j+1] - xp[j]) with fp[j] = j, then
-    # f = slope (x - xp[j]) + fp[j]; the entry is ceil(f).
-    slope = 1.0 / (ramp[j + 1] - ramp[j])
-    f = slope * (x - ramp[j]) + float(j)
-    return int(math.ceil(f)), j
+    if j < 4194304 and e >= 1e-4 * d and e <= (1.0 - 1e-4) * d:
+        return j + 1, j
+    return int(math.ceil(1.0 / d * e + float(j))), j
 
 
 @njit(cache=True)
@@ -252,14 +254,15 @@ def road_line_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, bad: np.ndarr
     vals = np.empty((4, r))
     road_after = np.empty(r, dtype=np.bool_)
     check_bad = bad.shape[0] > 0
-    j = np.zeros(4, dtype=np.int64)
+    j0 = j1 = j2 = j3 = 0
     for i in range(r):
-        # The four edges are written out here and in before_resid_rows: a shared @njit helper
-        # (tuple return, j passed in) measured 2 ms a frame slower on 002 (features 10.9 -> 13.2 ms).
-        b0, j[0] = _edge(ramp, q[i] + -far, j[0])
-        b1, j[1] = _edge(ramp, q[i] + -near, j[1])
-        a0, j[2] = _edge(ramp, q[i] + near, j[2])
-        a1, j[3] = _edge(ramp, q[i] + far, j[3])
+        # The four edges are written out here and in before_resid_rows: a shared @njit helper for
+        # the four (tuple return, j passed in) measured 2 ms a frame slower on 002 (features
+        # 10.9 -> 13.2 ms); _edge, inlined, walks on from each edge's previous interval.
+        b0, j0 = _edge(ramp, q[i] + -far, j0)
+        b1, j1 = _edge(ramp, q[i] + -near, j1)
+        a0, j2 = _edge(ramp, q[i] + near, j2)
+        a1, j3 = _edge(ramp, q[i] + far, j3)
         win[0, i], win[1, i], win[2, i], win[3, i] = b0, b1, a0, a1
         ok = (b1 - b0 >= min_pts) and (a1 - a0 >= min_pts)
         if check_bad:
@@ -448,12 +451,109 @@ def before_resid_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, near: floa
     r = q.shape[0]
     resid = np.empty(r)
     enough = np.empty(r, dtype=np.bool_)
-    j = np.zeros(4, dtype=np.int64)
+    j0 = j1 = j2 = j3 = 0
     for i in range(r):
-        b0, j[0] = _edge(ramp, q[i] + -far, j[0])
-        b1, j[1] = _edge(ramp, q[i] + -near, j[1])
-        a0, j[2] = _edge(ramp, q[i] + near, j[2])
-        a1, j[3] = _edge(ramp, q[i] + far, j[3])
+        b0, j0 = _edge(ramp, q[i] + -far, j0)
+        b1, j1 = _edge(ramp, q[i] + -near, j1)
+        a0, j2 = _edge(ramp, q[i] + near, j2)
+        a1, j3 = _edge(ramp, q[i] + far, j3)
         enough[i] = (b1 - b0 >= min_pts) and (a1 - a0 >= min_pts)
         resid[i] = _side_fit(c, b0, b1, max_slope)[5] if enough[i] else np.nan
     return resid, enough
+
+
+@njit(cache=True)
+def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, noise: np.ndarray,
+                    scale: np.ndarray, win: np.ndarray, se: np.ndarray, road_after: np.ndarray, grade: np.ndarray,
+                    step: np.ndarray, ramp: np.ndarray, sq: np.ndarray, cs: np.ndarray, height_min: float,
+                    step_t: float, per_m: float, from_m: float, side_cover: float, near: float, far: float,
+                    level_ratio: float, min_pts: int, needs_outer: bool, raised_share: float) -> np.ndarray:
+    """The lower limits of C candidate entries c, at positions q among the R rows of the side windows
+    win (4, R) (road_line_rows'), inf where a test fails, in one pass (height_step.line_candidates'
+    limit: road_line.step_limit, times scale, where road_line.sides_cover, road_line.levels_off and
+    the class shares pass; see their docstrings):
+
+        limit = max(height_min, step_t sigma se) + per_m (range - from_m)+
+
+    x, y, u, noise, scale (M,) per entry (scale empty: none); se, road_after, grade, step (R,) per
+    row; sq (R,) m the rows' arc (ramp's entries of sq -+ 2 side_far bound the outer windows);
+    cs (7, M+1) prefix sums (line_sums_kernel; row 6 the raised classes, used with raised_share > 0).
+    Queries come sorted (c sorted): the outer windows' edges walk (_edge).
+    """
+    n_c = c.shape[0]
+    m = u.shape[0]
+    out = np.empty(n_c)
+    have_scale = scale.shape[0] > 0
+    need = side_cover * (far - near)                            # m, sides_cover
+    j0 = j1 = 0
+    for k in range(n_c):
+        e, r = c[k], q[k]
+        b0, b1, a0, a1 = win[0, r], win[1, r], win[2, r], win[3, r]
+        after = road_after[r]
+        # step_limit: np.maximum(height_min, v) (NaN propagates as there)
+        v = step_t * noise[e] * se[r]
+        lim = v if (v > height_min or v != v) else height_min
+        if per_m > 0:
+            rng_m = math.hypot(x[e], y[e])
+            lim = lim + per_m * max(rng_m - from_m, 0.0)
+        if have_scale:
+            lim = lim * scale[e]
+        ok = True
+        if side_cover > 0:
+            span_b = u[min(max(b1 - 1, 0), m - 1)] - u[min(max(b0, 0), m - 1)]
+            span_a = u[min(max(a1 - 1, 0), m - 1)] - u[min(max(a0, 0), m - 1)]
+            ok = span_b >= need and span_a >= need
+        if level_ratio > 0:
+            # levels_off: the raised side's window and the one beyond it.
+            i0, i1 = (b0, b1) if after else (a0, a1)
+            if after:
+                o0, j0 = _edge(ramp, sq[r] + -2 * far, j0)
+                o1 = b0
+            else:
+                o0 = a1
+                o1, j1 = _edge(ramp, sq[r] + 2 * far, j1)
+            n_in, n_out = max(i1 - i0, 1), max(o1 - o0, 1)
+            z_in, z_out = (cs[2, i1] - cs[2, i0]) / n_in, (cs[2, o1] - cs[2, o0]) / n_out
+            u_in, u_out = (cs[0, i1] - cs[0, i0]) / n_in, (cs[0, o1] - cs[0, o0]) / n_out
+            excess = (z_out - z_in) - max(grade[r], 0.0) * abs(u_out - u_in)
+            flat = excess <= level_ratio * step[r]
+            ok = ok and ((not needs_outer) if o1 - o0 < min_pts else flat)
+        if raised_share > 0:
+            r0, r1 = (b0, b1) if after else (a0, a1)            # raised side window
+            d0, d1 = (a0, a1) if after else (b0, b1)            # road side window
+            n_r, n_d = max(r1 - r0, 1), max(d1 - d0, 1)
+            ok = ok and (cs[6, r1] - cs[6, r0]) >= raised_share * n_r
+            ok = ok and n_d - (cs[6, d1] - cs[6, d0]) >= raised_share * n_d
+        out[k] = lim if ok else np.inf
+    return out
+
+
+@njit(cache=True)
+def neighbour_sums(pairs: np.ndarray, xy: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """(7, P) sums over each of P points' neighbours, itself included (agreement.line_agreement):
+    count, count on other lines, x, y, x^2, x y, y^2.
+
+    pairs (E, 2) the neighbour pairs i < j (cKDTree.query_pairs); xy (P, 2) m; line (P,) int64.
+    The sums run in np.bincount's order over the neighbour list [pairs i -> j, pairs j -> i, each
+    point itself], so they are its, to the bit.
+    """
+    p = xy.shape[0]
+    e = pairs.shape[0]
+    out = np.zeros((7, p))
+    for block in range(3):
+        for k in range(p if block == 2 else e):
+            if block == 0:
+                i, j = pairs[k, 0], pairs[k, 1]
+            elif block == 1:
+                i, j = pairs[k, 1], pairs[k, 0]
+            else:
+                i, j = k, k
+            x, y = xy[j, 0], xy[j, 1]
+            out[0, i] += 1.0
+            out[1, i] += 1.0 if line[j] != line[i] else 0.0
+            out[2, i] += x
+            out[3, i] += y
+            out[4, i] += x * x
+            out[5, i] += x * y
+            out[6, i] += y * y
+    return out
