@@ -71,6 +71,8 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   agree_other: 1  # ...of them at least this many on other rings / columns...
   agree_tol: 0.15  # m, ...lying on a line: smaller principal std at most this...
   agree_extent: 0.3  # m, ...larger principal std at least this
+  agree_tol_per_m: 0.01  # m per m of range beyond agree_tol_from, added to agree_tol (far feet scatter: a column's foot lies anywhere in a ring gap; 002 frames 45-49: their curb at 27-30 m had a smaller std of 0.24-0.33 m)
+  agree_tol_from: 10.0  # m, range where the extra line tolerance starts
   across_rings: true  # also search along columns (curbs the rings run parallel to)
   eval_spacing_m: 0.08  # m, along rings the step is evaluated at most this often (0: every point)
   road_slope_max: 0.15  # 1, the road side's slope along a line is clipped to +-this
@@ -88,6 +90,8 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   foot_refits: 1  # times the road line is fitted again beyond the foot found (grazing rings)
   foot_gap_m: 0.2  # m, a road point this far before a low face point is not the foot (sparse lines; 0: off)
   foot_band_m: 0.1  # m, around a foot, road-level points this close (horizontally) are foot too
+  spread_m: 0.25  # m, on-road cells of any ring or column this close (XY) to a kept crossing's marked cells are curb too: the top edge, the face seen by the next ring (curb_foot.spread_cells; 0: off; chosen on 002 frames 00-44)
+  spread_dz: 0.3  # m, ...when also within this height of them
   score_gate: 0.0  # 1, with a curb score, cells below it are no candidates (0: no gate; the score is evidence, not a gate)
   score_min: 0.5  # 1, from this calibrated curb probability...
   score_confident: 0.9  # 1, ...to this one the lower limits of the tests (height step, height std, smoothness) scale...

@@ -273,3 +273,39 @@ def test_classes_must_agree_with_the_step(monkeypatch):
     monkeypatch.setattr(height_step, "class_edges", everywhere)
     whole = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0)
     assert np.array_equal(bounded.peak, whole.peak) and np.array_equal(bounded.entries, whole.entries)
+
+
+def test_line_agreement_tolerance_grows_with_range():
+    # Feet scattered 0.25 m across a curb 25 m out fail the near-range tolerance, pass the far one.
+    from curbnet.stages.features import line_agreement
+    x = np.arange(-26.0, -20.0, 0.5)
+    y = 14.0 + np.where(np.arange(x.size) % 2, 0.25, -0.25)                  # (12,) m, alternating sides
+    xy, line = np.column_stack([x, y]), np.arange(x.size)
+    assert not line_agreement(xy, line, FeatureConfig(agree_tol_per_m=0.0)).any()
+    assert line_agreement(xy, line, FeatureConfig(agree_tol_per_m=0.01, agree_tol_from=10.0)).all()
+    near = xy - [0.0, 12.0]                                                  # the same heap 4-6 m from the ego...
+    near[:, 0] += 22.0
+    assert not line_agreement(near, line, FeatureConfig(agree_tol_per_m=0.01, agree_tol_from=10.0)).any()
+
+
+def test_spread_cells_marks_on_road_cells_near_marked_ones_only():
+    from curbnet.stages.features.curb_foot import SPREAD_COLS, spread_cells
+    h, w = 5, 200
+    xyz = np.zeros((h, w, 3), np.float32)
+    xyz[..., 0] = np.arange(w) * 0.05                                        # 5 cm between columns...
+    xyz[..., 1] = np.arange(h)[:, None] * 0.1                                # ...10 cm between rows
+    on = np.ones((h, w), bool)
+    on[3, 100] = False                                                       # an off-road cell near the mark
+    xyz[1, 101, 2] = 0.5                                                     # a cell 0.5 m above it
+    marked = np.zeros((h, w), bool)
+    marked[2, 100] = True
+    out = spread_cells(xyz, on, marked, FeatureConfig(spread_m=0.16, spread_dz=0.3))
+    d = np.hypot(xyz[..., 0] - xyz[2, 100, 0], xyz[..., 1] - xyz[2, 100, 1])
+    expect = on & (d <= 0.16) & (np.abs(xyz[..., 2]) <= 0.3)
+    assert (out == (expect | marked)).all() and out.sum() == 7 + 4 + 4   # rows 2, 1 (one too high), 3 (one off-road)
+    assert (spread_cells(xyz, on, marked, FeatureConfig(spread_m=0.0)) == marked).all()
+    # The search wraps in azimuth: a mark in column 0 reaches the last columns.
+    xyz[..., 0] = (np.arange(w) - (np.arange(w) >= w - SPREAD_COLS) * w) * 0.05
+    m0 = np.zeros((h, w), bool)
+    m0[2, 0] = True
+    assert spread_cells(xyz, on, m0, FeatureConfig(spread_m=0.16))[2, w - 1]

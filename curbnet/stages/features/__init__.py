@@ -16,6 +16,7 @@ import numpy as np
 
 from .agreement import line_agreement
 from .config import FeatureConfig
+from .curb_foot import spread_cells
 from .height_step import LineCrossings, line_candidates
 from .kernels import line_entries
 from .ring_continuity import sorted_search, step_jumps, vertical_continuity
@@ -111,6 +112,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     low = np.zeros(sub.size, dtype=bool)
     low_ring = np.zeros(sub.size, dtype=bool)
     img[cells[ok]] = True
+    img = spread_cells(sub_xyz, sub, img.reshape(h, w), cfg).reshape(-1)   # the strip around them, any line
     low[cells[ok & fit]] = True
     low_ring[cells[ok & fit & from_ring]] = True
     out, foot, foot_ring = (np.zeros((h_all, w), dtype=bool) for _ in range(3))

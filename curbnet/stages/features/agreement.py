@@ -5,7 +5,8 @@ or a pothole is a step that one line sees alone, or a blob that several see in a
 crossing (its foot, in XY) gathers the crossings within agree_m of it, from any ring or column;
 it is kept when there are at least agree_min of them (itself included), at least agree_other
 from other lines, and they lie on a line: the smaller principal std of their positions is at
-most agree_tol while the larger one reaches agree_extent. This replaces the old "a candidate in
+most agree_tol (plus agree_tol_per_m per metre of range beyond agree_tol_from) while the larger
+one reaches agree_extent. This replaces the old "a candidate in
 the adjacent ring within 2.5 m" test, which a ring grazing a curb (no adjacent ring crosses it
 within 2.5 m) always failed and a blob of noise steps always passed.
 """
@@ -53,4 +54,7 @@ def line_agreement(xy: np.ndarray, line: np.ndarray, cfg: FeatureConfig) -> np.n
     n = np.bincount(i, minlength=p).astype(np.float64)                    # (P,) neighbours incl. itself
     other = np.bincount(i, line[j] != line[i], minlength=p)              # (P,) of them on other lines
     big, small = principal_stds(n, total(x), total(y), total(x * x), total(x * y), total(y * y))
-    return (n >= cfg.agree_min) & (other >= cfg.agree_other) & (small <= cfg.agree_tol) & (big >= cfg.agree_extent)
+    # Far crossings lie farther apart and their feet scatter more (a column's foot lies anywhere in
+    # a ring gap of a metre at 25 m): the line tolerance grows with range beyond agree_tol_from.
+    tol = cfg.agree_tol + cfg.agree_tol_per_m * np.maximum(np.hypot(xy[:, 0], xy[:, 1]) - cfg.agree_tol_from, 0.0)
+    return (n >= cfg.agree_min) & (other >= cfg.agree_other) & (small <= tol) & (big >= cfg.agree_extent)

@@ -34,6 +34,8 @@ class FeatureConfig:
     agree_other: int = 1             # ...of them at least this many on other rings / columns...
     agree_tol: float = 0.15          # m, ...lying on a line: smaller principal std at most this...
     agree_extent: float = 0.3        # m, ...larger principal std at least this
+    agree_tol_per_m: float = 0.01    # m per m of range beyond agree_tol_from, added to agree_tol (far feet scatter)
+    agree_tol_from: float = 10.0     # m, range where the extra line tolerance starts
     across_rings: bool = True        # also search along columns (curbs the rings run parallel to)
     eval_spacing_m: float = 0.08     # m, along rings the step is evaluated at most this often (0: every point)
     road_slope_max: float = 0.15     # 1, the road side's slope along a line is clipped to +-this
@@ -53,6 +55,8 @@ class FeatureConfig:
     foot_refits: int = 1             # times the road line is fitted again beyond the foot found (grazing rings)
     foot_gap_m: float = 0.2          # m, a road point this far before a low face point is not the foot (sparse lines; 0: off)
     foot_band_m: float = 0.1         # m, around a foot, road-level points this close (horizontally) are foot too
+    spread_m: float = 0.25           # m, on-road cells of any line this close (XY) to a kept crossing's marked
+    spread_dz: float = 0.3           # cells, and within this height of them, are curb too (curb_foot.spread_cells; 0: off)
     score_gate: float = 0.0          # 1, with a curb score, cells below it are no candidates (0: no gate;
                                      # the score is evidence: a scan unlike the training data scores low)
     score_min: float = 0.5           # 1, from this curb probability to score_confident the lower limits
@@ -70,7 +74,7 @@ class FeatureConfig:
                          "max_window_points", "limit_at_min", "limit_at_confident", "agree_other")
         require_non_negative(self, "features", "height_min", "height_min_per_m", "height_min_from", "band_m",
                              "smoothness_min", "height_std_min", "continuity_slack", "step_min", "foot_band_m",
-                             "agree_m", "agree_tol", "agree_extent", "eval_spacing_m", "road_flatter",
+                             "agree_m", "agree_tol", "agree_extent", "spread_m", "spread_dz", "agree_tol_per_m", "agree_tol_from", "eval_spacing_m", "road_flatter",
                              "inward_weight", "level_ratio", "foot_noise_k", "foot_refits", "foot_gap_m")
         require(0 <= self.score_min <= self.score_confident <= 1, "features",
                 f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
