@@ -299,13 +299,13 @@ def test_spread_cells_marks_on_road_cells_near_marked_ones_only():
     xyz[1, 101, 2] = 0.5                                                     # a cell 0.5 m above it
     marked = np.zeros((h, w), bool)
     marked[2, 100] = True
-    out = spread_cells(xyz, on, marked, FeatureConfig(spread_m=0.16, spread_dz=0.3))
+    out = spread_cells(xyz, on, marked, marked, FeatureConfig(spread_m=0.16, spread_dz=0.3))
     d = np.hypot(xyz[..., 0] - xyz[2, 100, 0], xyz[..., 1] - xyz[2, 100, 1])
     expect = on & (d <= 0.16) & (np.abs(xyz[..., 2]) <= 0.3)
     assert (out == (expect | marked)).all() and out.sum() == 7 + 4 + 4   # rows 2, 1 (one too high), 3 (one off-road)
-    assert (spread_cells(xyz, on, marked, FeatureConfig(spread_m=0.0)) == marked).all()
+    assert (spread_cells(xyz, on, marked, marked, FeatureConfig(spread_m=0.0)) == marked).all()
     # The search wraps in azimuth: a mark in column 0 reaches the last columns.
     xyz[..., 0] = (np.arange(w) - (np.arange(w) >= w - SPREAD_COLS) * w) * 0.05
     m0 = np.zeros((h, w), bool)
     m0[2, 0] = True
-    assert spread_cells(xyz, on, m0, FeatureConfig(spread_m=0.16))[2, w - 1]
+    assert spread_cells(xyz, on, m0, m0, FeatureConfig(spread_m=0.16))[2, w - 1]

@@ -112,8 +112,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     low = np.zeros(sub.size, dtype=bool)
     low_ring = np.zeros(sub.size, dtype=bool)
     img[cells[ok]] = True
-    img = spread_cells(sub_xyz, sub, img.reshape(h, w), cfg).reshape(-1)   # the strip around them, any line
     low[cells[ok & fit]] = True
+    img = spread_cells(sub_xyz, sub, img.reshape(h, w), low.reshape(h, w), cfg).reshape(-1)   # the strip along the feet
     low_ring[cells[ok & fit & from_ring]] = True
     out, foot, foot_ring = (np.zeros((h_all, w), dtype=bool) for _ in range(3))
     out[rows], foot[rows], foot_ring[rows] = img.reshape(h, w), low.reshape(h, w), low_ring.reshape(h, w)

@@ -8,7 +8,7 @@ not at the curb: the foot is where the profile leaves the road side's own line (
 lower part (below face_fraction of the step), which lies within a few cm of the bottom edge in
 XY even on a sloped face. Distances are horizontal, not arc: a swept face has collapsed to zero
 arc length (see ring_continuity.line_arc). `spread_cells` then marks the on-road cells of other
-rings and columns that lie this close to a crossing's marked cells (`FeatureConfig.spread_m`).
+rings and columns that lie this close to a crossing's feet (`FeatureConfig.spread_m`).
 """
 from __future__ import annotations
 
@@ -107,27 +107,30 @@ def foot_points(p: np.ndarray, u: np.ndarray, line: np.ndarray, foot: np.ndarray
                               FOOT_NEIGHBOURS, bool(dense))
 
 
-def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
-    """(h, W) bool, the on-road cells within spread_m (XY) and spread_dz (height) of a marked cell.
+def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet: np.ndarray,
+                 cfg: FeatureConfig) -> np.ndarray:
+    """(h, W) bool, the marked cells and the on-road cells within spread_m (XY) and spread_dz
+    (height) of a foot (or lower-face) cell.
 
-    A crossing marks points along its own line only, but the curb is a strip on the ground: the
-    top edge and the face seen by the next ring, a ring that runs along the curb between two that
-    cross it, lie within a few cm of the foot in XY and on no crossing's line. The search is
-    bounded in the range image (SPREAD_ROWS rings, SPREAD_COLS columns, azimuth wrapping), then
-    exact in metres.
+    A crossing marks points along its own line only, but the curb is a strip on the ground along
+    its bottom edge: the top edge and the face seen by the next ring, a ring that runs along the
+    curb between two that cross it, lie within a few cm of the feet in XY and on no crossing's
+    line. The search is bounded in the range image (SPREAD_ROWS rings, SPREAD_COLS columns,
+    azimuth wrapping), then exact in metres.
 
     Parameters
     ----------
-    xyz : (h, W, 3) float32 metres, sensor frame; on_road, marked : (h, W) bool (marked within on_road)
+    xyz : (h, W, 3) float32 metres, sensor frame; on_road, marked, feet : (h, W) bool (feet within
+        marked within on_road)
 
     Returns
     -------
-    (h, W) bool, marked or within reach of a marked cell (on-road cells only)
+    (h, W) bool, marked or within reach of a foot (on-road cells only)
     """
-    if cfg.spread_m <= 0 or not marked.any():
+    if cfg.spread_m <= 0 or not feet.any():
         return marked
     from scipy.ndimage import maximum_filter
-    reach = maximum_filter(marked.view(np.uint8), size=(2 * SPREAD_ROWS + 1, 2 * SPREAD_COLS + 1),
+    reach = maximum_filter(feet.view(np.uint8), size=(2 * SPREAD_ROWS + 1, 2 * SPREAD_COLS + 1),
                            mode=("constant", "wrap")).view(bool)
     cand = np.flatnonzero(reach & on_road & ~marked)            # (C,) flat cells to test
     if cand.size == 0:
@@ -136,7 +139,7 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, cfg: 
     # Height scaled so one ball holds both limits: within spread_m in XY and spread_dz in height.
     k = np.array([1.0, 1.0, cfg.spread_m / max(cfg.spread_dz, 1e-6)])
     flat = xyz.reshape(-1, 3)
-    d = cKDTree(flat[marked.reshape(-1)].astype(np.float64) * k).query(
+    d = cKDTree(flat[feet.reshape(-1)].astype(np.float64) * k).query(
         flat[cand].astype(np.float64) * k, distance_upper_bound=cfg.spread_m * (1 + 1e-9))[0]   # (C,) inf beyond
     out = marked.copy()
     out.reshape(-1)[cand[d <= cfg.spread_m]] = True
