@@ -129,17 +129,20 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     """
     if cfg.spread_m <= 0 or not feet.any():
         return marked
-    from scipy.ndimage import maximum_filter
-    reach = maximum_filter(feet.view(np.uint8), size=(2 * SPREAD_ROWS + 1, 2 * SPREAD_COLS + 1),
-                           mode=("constant", "wrap")).view(bool)
-    cand = np.flatnonzero(reach & on_road & ~marked)            # (C,) flat cells to test
+    h, w = feet.shape
+    fr, fc = np.nonzero(feet)                                   # (F,) rows, columns of the feet (few)
+    dr, dc = np.mgrid[-SPREAD_ROWS:SPREAD_ROWS + 1, -SPREAD_COLS:SPREAD_COLS + 1].reshape(2, 1, -1)
+    r, c = fr[:, None] + dr[0], (fc[:, None] + dc[0]) % w      # (F, S) cells around each foot, azimuth wraps
+    inside = (r >= 0) & (r < h)
+    cand = np.unique(r[inside] * w + c[inside])                 # (C,) flat cells within the search
+    cand = cand[on_road.reshape(-1)[cand] & ~marked.reshape(-1)[cand]]
     if cand.size == 0:
         return marked
     from scipy.spatial import cKDTree
     # Height scaled so one ball holds both limits: within spread_m in XY and spread_dz in height.
     k = np.array([1.0, 1.0, cfg.spread_m / max(cfg.spread_dz, 1e-6)])
     flat = xyz.reshape(-1, 3)
-    d = cKDTree(flat[feet.reshape(-1)].astype(np.float64) * k).query(
+    d = cKDTree(flat[fr * w + fc].astype(np.float64) * k).query(
         flat[cand].astype(np.float64) * k, distance_upper_bound=cfg.spread_m * (1 + 1e-9))[0]   # (C,) inf beyond
     out = marked.copy()
     out.reshape(-1)[cand[d <= cfg.spread_m]] = True
