@@ -16,6 +16,7 @@ import numpy as np
 
 from .agreement import line_agreement
 from .config import FeatureConfig
+from .curb_foot import spread_cells
 from .height_step import LineCrossings, line_candidates
 from .kernels import line_entries
 from .ring_continuity import sorted_search, step_jumps, vertical_continuity
@@ -112,6 +113,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     low_ring = np.zeros(sub.size, dtype=bool)
     img[cells[ok]] = True
     low[cells[ok & fit]] = True
+    img = spread_cells(sub_xyz, sub, img.reshape(h, w), low.reshape(h, w), cfg).reshape(-1)   # the strip along the feet
     low_ring[cells[ok & fit & from_ring]] = True
     out, foot, foot_ring = (np.zeros((h_all, w), dtype=bool) for _ in range(3))
     out[rows], foot[rows], foot_ring[rows] = img.reshape(h, w), low.reshape(h, w), low_ring.reshape(h, w)
