@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import logging
 import os
 
@@ -31,17 +32,13 @@ M_MMAP_THRESHOLD = -3
 MMAP_THRESHOLD_BYTES = 32 * 1024 * 1024   # glibc's largest allowed mmap threshold on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX)
 TRIM_THRESHOLD_BYTES = 1024 * 1024 * 1024  # free heap top kept up to this size
 
-_state: dict[str, bool] = {}   # "done": the call was made in this process; "ok": glibc took both values
 
-
+@functools.cache   # once per process: later calls return the first call's answer
 def retain_freed_memory() -> bool:
     """Raise glibc's mmap and trim thresholds for this process (once); True if glibc took them.
 
     Returns False (and changes nothing) off glibc or with CURBNET_KEEP_HEAP=0 in the environment.
     """
-    if "done" in _state:
-        return _state["ok"]
-    _state["done"], _state["ok"] = True, False
     if os.environ.get("CURBNET_KEEP_HEAP", "1").strip() == "0":
         return False
     try:
@@ -54,5 +51,4 @@ def retain_freed_memory() -> bool:
     ok = mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) == 1 and mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES) == 1
     if not ok:
         log.debug("glibc refused the mmap / trim thresholds: freed memory is returned as before")
-    _state["ok"] = ok
     return ok
