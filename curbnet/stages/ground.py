@@ -202,16 +202,19 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
         k, ok, sx, sy = prepare_rows(xyz, valid, top, np.float32(cfg.min_range), np.float32(cfg.height_near_m),
                                      z, r, usable)
         lowest = (k, ok)
+        # the kernels keep rows in walk order (nearest first); the NumPy helpers read scan order
+        zs, rs, us = z[n - 1::-1], r[n - 1::-1], usable[::-1]   # (n, W) views, scan order
     else:
         z[:n] = sub[..., 2]
         np.sqrt(x * x + y * y, out=r[:n])
         usable = valid[top:] & (r[:n] >= cfg.min_range)        # (n, W) bool
         lowest = lowest_near(z[:n], r[:n], usable, cfg.height_near_m)
         sx, sy = np.where(usable, x, 0).sum(0), np.where(usable, y, 0).sum(0)   # (W,) m
-    h0 = sensor_height(z[:n], r[:n], usable, cfg, lowest)
+        zs, rs, us = z[:n], r[:n], usable
+    h0 = sensor_height(zs, rs, us, cfg, lowest)
     z[n] = -h0
     # each column starts on the road plane's grade along its azimuth (a hill seen past a parked car)
-    gx, gy = ground_tilt(x, y, z[:n], h0, cfg, lowest)
+    gx, gy = ground_tilt(x, y, zs, h0, cfg, lowest)
     az = np.arctan2(sy, sx)                                     # (W,) rad, column azimuth
     grade = (gx * np.cos(az) + gy * np.sin(az)).astype(np.float32)   # (W,) 1, dz / dr of the road plane
     road = np.zeros((h, w), bool)
