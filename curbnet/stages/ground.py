@@ -151,15 +151,20 @@ def ground_tilt(x: np.ndarray, y: np.ndarray, z: np.ndarray, h0: float, cfg: Gro
     return float(g[0]), float(g[1])
 
 
-def first_row_below(xyz: np.ndarray, valid: np.ndarray, max_elevation_deg: float, col_step: int = 8) -> int:
+def first_row_below(xyz: np.ndarray, valid: np.ndarray, max_elevation_deg: float, col_step: int = 8,
+                    compiled: bool = False) -> int:
     """Index of the first row whose returns mostly lie at or below `max_elevation_deg`.
 
     Rows are highest beam first, so every row before it looks above that elevation (or has no
     return at all). Measured on every `col_step`-th column of the scan itself, so it holds for any
-    sensor and mounting; returns H when no row qualifies.
+    sensor and mounting; returns H when no row qualifies. compiled: the numba kernel
+    (`ground_kernels.first_row_below`, same answer, stops at the row it finds; float32 xyz only).
 
     xyz : (H, W, 3) m, sensor frame; valid : (H, W) bool
     """
+    if compiled:
+        from .ground_kernels import first_row_below as first_row_kernel
+        return int(first_row_kernel(xyz, valid, np.float32(np.tan(np.radians(max_elevation_deg))), col_step))
     p = xyz[:, ::col_step]                                             # (H, W / step, 3) m, sensor frame
     v = valid[:, ::col_step]                                           # (H, W / step) bool
     with np.errstate(invalid="ignore"):                                # invalid cells may hold anything
@@ -184,7 +189,7 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
     GroundModel
     """
     h, w = valid.shape
-    top = first_row_below(xyz, valid, cfg.max_elevation_deg)
+    top = first_row_below(xyz, valid, cfg.max_elevation_deg, compiled=compiled and xyz.dtype == np.float32)
     ground = np.zeros((h, w), bool)
     weak = np.zeros((h, w), bool)
     height = np.zeros((h, w), np.float32)

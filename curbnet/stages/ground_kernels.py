@@ -4,8 +4,9 @@
 (no fastmath, so no fused multiply-adds or reassociation), hence bit-identical masks and heights;
 tests/stages/test_ground_kernels.py cross-checks the two on simulated and PandaSet scans. The
 NumPy version runs ~30 whole-row passes per row; this runs one branch-free pass over the cells
-(selects, not jumps: measured faster than a column-at-a-time walk with the state in registers),
-then resolves bursts and faces' feet in two more row-major passes.
+in walk order, vectorized across columns (selects, not jumps: measured faster than a
+column-at-a-time walk with the state in registers), then resolves bursts and faces' feet in one
+more, backward, vectorized too.
 The rules themselves (flat, step, burst, under) are documented in curbnet.stages.ground.
 """
 from __future__ import annotations
@@ -14,10 +15,25 @@ import numpy as np
 from numba import njit
 
 
+# bits of a cell's record in the walk (uint8: one array instead of six keeps the loop under LLVM's
+# limit of runtime alias checks, past which it leaves the loop scalar)
+TAKE, STEP, ROAD, FLAT = 1, 2, 4, 8     # ground, weak (a step), on the ego's road, flat (a run's new base)
+RUN_OVER, RUN_WALL = 16, 32             # its run so far rose over obstacle_height near / within foot_m of the base
+# bits of a column's state: nothing accepted yet, no step up yet, RUN_OVER and RUN_WALL of the open run
+FIRST, ON_ROAD, OPEN_OVER, OPEN_WALL = 1, 2, 4, 8
+
+
 @njit(cache=True, nogil=True, error_model="numpy")   # numpy: x / 0 is inf, not an exception
 def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spread, cap, steep, noise, back, obstacle,
                  min_dr, max_grade, reach, road_step, foot_m, foot_lift, ground, weak, road, height):
     """The walk of every column, nearest row first, then bursts and feet; fills the outputs.
+
+    Two passes over the cells, each one loop across the columns of a row, branch-free so that LLVM
+    vectorizes it. Forward (walk order): the walk itself; every cell records its flags and whether
+    its run (the cells after one flat cell up to the next, sharing that base) has so far risen too
+    high or had a face at its foot. Backward (scan order): the last cell of each run holds the
+    whole run's answer, carried back over the run: its weak cells are not ground if it burst, and
+    its base (the flat cell before it, reached next) is a face's foot if it had a face.
 
     Parameters
     ----------
@@ -39,27 +55,18 @@ def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spre
     grade = grade0.copy()                      # (W,) 1, dz / dr of the ground so far
     z_base = np.empty(w, np.float32)           # (W,) m, the last flat cell (the run's base)
     r_base = np.zeros(w, np.float32)
-    b_row = np.full(w, n, np.int32)            # (W,) walk row of the base (n: virtual)
-    first = np.ones(w, np.bool_)               # (W,) nothing accepted yet
-    on_road = np.ones(w, np.bool_)             # (W,) no step up taken yet
-    # per cell, walk order; the outputs are written in scan order by the last pass
-    take_w = np.empty((n, w), np.bool_)        # (n, W) ground before bursts and feet
-    step_w = np.empty((n, w), np.bool_)        # (n, W) weak (a step) before bursts and feet
-    road_w = np.empty((n, w), np.bool_)        # (n, W) flat and still on the ego's road
-    over = np.empty((n, w), np.bool_)          # (n, W) rose more than obstacle_height above the base, near
-    base_row = np.empty((n, w), np.int32)      # (n, W) walk row of the base of each cell's run
+    state = np.full(w, FIRST | ON_ROAD, np.uint8)   # (W,) FIRST | ON_ROAD | OPEN_OVER | OPEN_WALL
+    cell = np.empty((n, w), np.uint8)          # (n, W) TAKE .. RUN_WALL bits, walk order
+    lift = np.empty((n, w), np.float32)        # (n, W) m above the run's base (0 without a return), walk order
     zero = np.float32(0)
     for j in range(w):
         z_prev[j] = z[n, j]
         z_base[j] = z[n, j]
     for s in range(n):
-        # Branch-free over the row, the column state read once into locals and written back
-        # unconditionally: LLVM then vectorizes across columns (8 lanes), which it does only if
-        # every row this loop reads and writes ascends (a descending row index, as the scan's own
-        # order would need, leaves it scalar) -- hence the walk-order inputs and scratch rows.
+        # Every row index ascends and the column state is read once into locals and written back
+        # unconditionally: LLVM vectorizes the loop only so (with a descending row, as the scan's
+        # own order would need, or a state array reloaded under a condition, it stays scalar).
         for j in range(w):
-            br = b_row[j]
-            base_row[s, j] = br
             gr = grade[j]
             if s > 0:                          # the NumPy walk clips after every row, whatever the cell
                 gr = max(min(gr, max_grade), -max_grade)
@@ -67,69 +74,75 @@ def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spre
             rp = r_prev[j]
             zbs = z_base[j]
             rbs = r_base[j]
-            fst = first[j]
-            orr = on_road[j]
+            st = state[j]
+            fst = (st & FIRST) != 0
+            orr = (st & ON_ROAD) != 0
             zi = z[s, j]
             ri = r[s, j]
             d = ri - rp
-            u = usable[s, j] & (d >= back)     # a return, not behind the last accepted cell
+            ret = usable[s, j]
+            u = ret & (d >= back)              # a return, not behind the last accepted cell
             dr = max(d, zero)
             dz = zi - zp
             rise_s = dz - gr * dr              # m, signed: above the ground's line
             slack = min(min(dr * spread + tol, cap), dr * steep + noise)
             slack = min(init_tol + init_slope * ri, init_max) if fst else slack
             db = max(ri - rbs, zero)
-            zb = zi - zbs                      # m above the run's base
+            zb = zi - zbs                      # m above the run's base (z_base is z of the base row)
             flat = u & ((abs(rise_s) <= slack) | (abs(zb - gr * db) <= min(db * spread + tol, cap)))
             low = zb <= obstacle
             free = u & (not flat)
             step = free & low
-            over[s, j] = free & (not low) & (dr <= reach)
+            over = free & (not low) & (dr <= reach)
+            face = over & (ri - rbs <= foot_m)   # rising within foot_m of the base: the base is its foot
+            run_over = ((st & OPEN_OVER) != 0) | over
+            run_wall = ((st & OPEN_WALL) != 0) | face
             take = flat | step
-            take_w[s, j] = take
-            step_w[s, j] = step
-            road_w[s, j] = flat & orr
-            on_road[j] = orr & (not (take & (rise_s > road_step)))
+            cell[s, j] = (np.uint8(take) * TAKE | np.uint8(step) * STEP | np.uint8(flat & orr) * ROAD
+                          | np.uint8(flat) * FLAT | np.uint8(run_over) * RUN_OVER | np.uint8(run_wall) * RUN_WALL)
+            lift[s, j] = zb if ret else zero
+            orr = orr & (not (take & (rise_s > road_step)))
             q = dz / dr
             gr = max(min(q, max_grade), -max_grade) if flat & (dr >= min_dr) & (not fst) else gr
             grade[j] = gr
             z_prev[j] = zi if take else zp
             r_prev[j] = ri if take else rp
-            first[j] = fst & (not take)
+            fst = fst & (not take)
+            run_over = run_over & (not flat)   # a flat cell closes its run and opens the next
+            run_wall = run_wall & (not flat)
+            state[j] = (np.uint8(fst) * FIRST | np.uint8(orr) * ON_ROAD | np.uint8(run_over) * OPEN_OVER
+                        | np.uint8(run_wall) * OPEN_WALL)
             z_base[j] = zi if flat else zbs
             r_base[j] = ri if flat else rbs
-            b_row[j] = s if flat else br
-    # a run that burst was an obstacle's foot: its weak cells are not ground; a vertical face's
-    # base is weak ground if near the ground before it, else not ground (row-major passes: the
-    # arrays are larger than the cache, a column at a time would miss on every row)
-    burst = np.zeros((n + 1, w), np.bool_)     # (n + 1, W) base cells whose run burst, walk order
-    under = np.zeros((n + 1, w), np.bool_)     # (n + 1, W) base cells a face rises from, walk order
-    for s in range(n):
+    # back to scan order, row by row (contiguous copies), so the backward pass ascends too
+    back_cell = np.empty((n, w), np.uint8)     # (n, W) cell, scan order
+    for i in range(n):
+        back_cell[i, :] = cell[n - 1 - i, :]
+        height[i, :] = lift[n - 1 - i, :]
+    carry = np.zeros(w, np.uint8)              # (W,) RUN_OVER | RUN_WALL of the whole run being swept, >> 4
+    for i in range(n):
         for j in range(w):
-            if over[s, j]:
-                b = base_row[s, j]
-                burst[b, j] = True
-                if r[s, j] - r[b, j] <= foot_m:
-                    under[b, j] = True
-    for s in range(n):
-        i = n - 1 - s                          # the scan's row
-        for j in range(w):
-            b = base_row[s, j]
-            lift = z[s, j] - z[b, j] if usable[s, j] else zero
-            height[i, j] = lift
-            g = take_w[s, j]
-            wk = step_w[s, j]
-            if wk and burst[b, j]:
-                g = False
-                wk = False
-            if under[s, j] and g:
-                if abs(lift) > foot_lift:
-                    g = False
-                else:
-                    wk = True
+            c = back_cell[i, j]
+            ca = carry[j]
+            flat = (c & FLAT) != 0
+            # a flat cell is the base of the run just swept (the cells after it): a face's foot if that run had a face
+            under = flat & ((ca & (RUN_WALL >> 4)) != 0)
+            # the last cell of a run (flat, or the column's farthest) holds the whole run's bits
+            ca = ((c >> 4) & 3) if flat | (i == 0) else ca
+            carry[j] = ca
+            g = (c & TAKE) != 0
+            wk = (c & STEP) != 0
+            # a run that burst was an obstacle's foot: its weak cells are not ground
+            foot = wk & ((ca & (RUN_OVER >> 4)) != 0)
+            g = g & (not foot)
+            wk = wk & (not foot)
+            # a face's base is weak ground if near the ground before it, else not ground
+            un = under & g
+            high = un & (abs(height[i, j]) > foot_lift)
+            g = g & (not high)
             ground[i, j] = g
-            weak[i, j] = wk
-            road[i, j] = road_w[s, j] and g
+            weak[i, j] = wk | (un & (not high))
+            road[i, j] = ((c & ROAD) != 0) & g
 
 
 @njit(cache=True, nogil=True)
@@ -175,3 +188,25 @@ def prepare_rows(xyz, valid, top, min_range, reach, z, r, usable):
                     k[j] = i
     ok = np.isfinite(low)
     return k, ok, sx, sy
+
+
+@njit(cache=True, nogil=True)
+def first_row_below(xyz, valid, tan_el, col_step):
+    """`ground.first_row_below` compiled, stopping at the first row that qualifies (rows above the
+    horizon are a third of a Pandar64 scan; NumPy tests every row): the same float32 test,
+    z > tan_el * hypot(x, y) (hypotf, as NumPy's), on every col_step-th column.
+
+    xyz : (H, W, 3) float32 m, sensor frame; valid : (H, W) bool; tan_el : float32, tan of the elevation
+    Returns the row index, H when no row qualifies.
+    """
+    h, w = valid.shape
+    for i in range(h):
+        n = 0                                  # returns in the row
+        up = 0                                 # ...looking above the elevation
+        for j in range(0, w, col_step):
+            if valid[i, j]:
+                n += 1
+                up += xyz[i, j, 2] > tan_el * np.hypot(xyz[i, j, 0], xyz[i, j, 1])
+        if n > 0 and 2 * up <= n:
+            return i
+    return h

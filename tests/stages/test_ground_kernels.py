@@ -50,3 +50,21 @@ def test_compiled_walk_equals_numpy_on_noise_and_other_settings():
     for cfg in (GroundConfig(), GroundConfig(sensor_height=1.7, flat_tol=0.05, obstacle_height=0.2,
                                              back_tol=0.3, burst_m=3.0, foot_m=1.0, foot_lift=0.02)):
         assert_same(xyz, valid, cfg)
+
+
+def test_compiled_first_row_below_equals_numpy(pandaset_seq):
+    """The horizon row the compiled kernel stops at is the NumPy one's: PandaSet frames, a tilted
+    mount (rows cross the elevation gradually), and scans with no qualifying row at all."""
+    from curbnet.stages.ground import first_row_below
+    from curbnet.sim import simulate
+    scans = [pandaset_seq[i] for i in range(0, len(pandaset_seq), 7)]
+    scans += [s for s, _ in simulate("intersection", 2, 5, variation="unseen")]
+    rng = np.random.default_rng(4)
+    for s in scans:
+        for el in (-3.0, 0.0, 2.0, 5.0, 30.0, 89.0):
+            for xyz in (s.xyz, s.xyz + rng.normal(0, 0.5, s.xyz.shape).astype(np.float32)):
+                a = first_row_below(xyz, s.valid, el, compiled=True)
+                b = first_row_below(xyz, s.valid, el, compiled=False)
+                assert a == b, f"elevation {el}: row {a} compiled, {b} NumPy"
+    empty = np.zeros((4, 64), bool)
+    assert first_row_below(np.zeros((4, 64, 3), np.float32), empty, 2.0, compiled=True) == 4
