@@ -11,3 +11,8 @@ class CurbnetInputError(ValueError):
         self.source = str(source) if source is not None else "<array>"
         self.problem = problem
         super().__init__(f"{self.source}: {problem}")
+
+    def __reduce__(self):
+        # picklable whole (BaseException pickles its args, the one-line message, not `source` and
+        # `problem`): a process-pool or Dask worker's input error reaches the caller as itself
+        return type(self), (self.source, self.problem)

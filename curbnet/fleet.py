@@ -336,15 +336,12 @@ def worker_preload(labels: str) -> list[str]:
              "matplotlib.backends.backend_agg", "pypcd4"] + (["curbnet.hybrid"] if labels == "model" else []))
 
 
-def load_config(path: str | Path | None) -> dict | tuple[str, str]:
+def load_config(path: str | Path | None) -> dict:
     """The detector config YAML at `path` (None: the defaults), checked, as config.to_dict gives it
-    (a plain dict: it pickles without the detector stack); for a bad config, (source, problem) of
-    its CurbnetInputError (which does not survive pickling whole)."""
+    (a plain dict: it pickles without the detector stack). A bad config raises CurbnetInputError,
+    which a pool's future re-raises in the caller as itself."""
     from .detector import DetectorConfig
-    try:
-        return config_mod.to_dict(config_mod.load(DetectorConfig, path))
-    except CurbnetInputError as exc:
-        return exc.source, exc.problem
+    return config_mod.to_dict(config_mod.load(DetectorConfig, path))
 
 
 def detect_many(paths: Sequence[str | Path], out: Path, labels: str, config, checkpoint: Path | None = None,
@@ -367,8 +364,6 @@ def detect_many(paths: Sequence[str | Path], out: Path, labels: str, config, che
             cfg = ex.submit(load_config, config).result() if isinstance(ex, RespawningPool) else load_config(config)
         else:
             cfg = config_mod.to_dict(config)
-        if isinstance(cfg, tuple):
-            raise CurbnetInputError(*cfg)
         tasks = [DetectTask(name, str(p), str(out / name), labels, cfg, str(checkpoint) if checkpoint else None,
                             threads, with_map, sensor) for name, p in seqs]
         todo = [t for t in tasks if not (resume and complete(Path(t.out), labels, cfg))]

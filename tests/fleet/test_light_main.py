@@ -5,13 +5,17 @@ pypcd4 (imported with the first frame). (scipy.stats, .ndimage and .optimize sti
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from fleet_data import fleet_seqs  # noqa: F401  (fleet_seqs: a fixture)
 from curbnet import config
 from curbnet.detector import DetectorConfig
+from curbnet.errors import CurbnetInputError
 from curbnet.fleet import load_config
 
 DEFAULT = Path(__file__).resolve().parents[2] / "configs" / "default.yaml"
@@ -31,11 +35,16 @@ def test_config_round_trips_through_its_dict():
     assert load_config(DEFAULT) == config.to_dict(cfg) == load_config(None)
 
 
-def test_bad_config_is_one_error(tmp_path):
+def test_bad_config_is_one_error_that_survives_pickling(tmp_path):
+    # a pool worker loads the config: its error must reach the main process as the same one line
     bad = tmp_path / "bad.yaml"
     bad.write_text("road_angles:\n  median_size: 0\n")
-    source, problem = load_config(bad)
-    assert source == str(bad) and "median_size" in problem
+    with pytest.raises(CurbnetInputError) as info:
+        load_config(bad)
+    back = pickle.loads(pickle.dumps(info.value))
+    assert type(back) is CurbnetInputError
+    assert (back.source, back.problem, str(back)) == (info.value.source, info.value.problem, str(info.value))
+    assert back.source == str(bad) and "median_size" in back.problem
 
 
 def test_detector_stack_imports_no_signal_or_pcd_reader():
