@@ -181,8 +181,9 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
     ----------
     xyz : (H, W, 3) float32 m, sensor frame (x forward, z up); rows highest beam first
     valid : (H, W) bool
-    compiled : run the walk as the numba kernel (`ground_kernels.walk_columns`, ~1 ms); False runs
-        the NumPy reference (`_walk_numpy`, whole-row passes, ~20 ms). Both give identical results.
+    compiled : run the walk as the numba kernels (`ground_kernels`: the walk ~1 ms on 002, the
+        whole stage ~4.5 ms); False runs the NumPy reference (`_walk_numpy`, whole-row passes,
+        ~20 ms). Both give identical results.
 
     Returns
     -------
