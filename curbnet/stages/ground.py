@@ -151,15 +151,20 @@ def ground_tilt(x: np.ndarray, y: np.ndarray, z: np.ndarray, h0: float, cfg: Gro
     return float(g[0]), float(g[1])
 
 
-def first_row_below(xyz: np.ndarray, valid: np.ndarray, max_elevation_deg: float, col_step: int = 8) -> int:
+def first_row_below(xyz: np.ndarray, valid: np.ndarray, max_elevation_deg: float, col_step: int = 8,
+                    compiled: bool = False) -> int:
     """Index of the first row whose returns mostly lie at or below `max_elevation_deg`.
 
     Rows are highest beam first, so every row before it looks above that elevation (or has no
     return at all). Measured on every `col_step`-th column of the scan itself, so it holds for any
-    sensor and mounting; returns H when no row qualifies.
+    sensor and mounting; returns H when no row qualifies. compiled: the numba kernel
+    (`ground_kernels.first_row_below`, same answer, stops at the row it finds; float32 xyz only).
 
     xyz : (H, W, 3) m, sensor frame; valid : (H, W) bool
     """
+    if compiled:
+        from .ground_kernels import first_row_below as first_row_kernel
+        return int(first_row_kernel(xyz, valid, np.float32(np.tan(np.radians(max_elevation_deg))), col_step))
     p = xyz[:, ::col_step]                                             # (H, W / step, 3) m, sensor frame
     v = valid[:, ::col_step]                                           # (H, W / step) bool
     with np.errstate(invalid="ignore"):                                # invalid cells may hold anything
@@ -176,15 +181,16 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
     ----------
     xyz : (H, W, 3) float32 m, sensor frame (x forward, z up); rows highest beam first
     valid : (H, W) bool
-    compiled : run the walk as the numba kernel (`ground_kernels.walk_columns`, ~1 ms); False runs
-        the NumPy reference (`_walk_numpy`, whole-row passes, ~20 ms). Both give identical results.
+    compiled : run the walk as the numba kernels (`ground_kernels`: the walk ~1 ms on 002, the
+        whole stage ~4.5 ms); False runs the NumPy reference (`_walk_numpy`, whole-row passes,
+        ~20 ms). Both give identical results.
 
     Returns
     -------
     GroundModel
     """
     h, w = valid.shape
-    top = first_row_below(xyz, valid, cfg.max_elevation_deg)
+    top = first_row_below(xyz, valid, cfg.max_elevation_deg, compiled=compiled and xyz.dtype == np.float32)
     ground = np.zeros((h, w), bool)
     weak = np.zeros((h, w), bool)
     height = np.zeros((h, w), np.float32)
@@ -202,16 +208,19 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
         k, ok, sx, sy = prepare_rows(xyz, valid, top, np.float32(cfg.min_range), np.float32(cfg.height_near_m),
                                      z, r, usable)
         lowest = (k, ok)
+        # the kernels keep rows in walk order (nearest first); the NumPy helpers read scan order
+        zs, rs, us = z[n - 1::-1], r[n - 1::-1], usable[::-1]   # (n, W) views, scan order
     else:
         z[:n] = sub[..., 2]
         np.sqrt(x * x + y * y, out=r[:n])
         usable = valid[top:] & (r[:n] >= cfg.min_range)        # (n, W) bool
         lowest = lowest_near(z[:n], r[:n], usable, cfg.height_near_m)
         sx, sy = np.where(usable, x, 0).sum(0), np.where(usable, y, 0).sum(0)   # (W,) m
-    h0 = sensor_height(z[:n], r[:n], usable, cfg, lowest)
+        zs, rs, us = z[:n], r[:n], usable
+    h0 = sensor_height(zs, rs, us, cfg, lowest)
     z[n] = -h0
     # each column starts on the road plane's grade along its azimuth (a hill seen past a parked car)
-    gx, gy = ground_tilt(x, y, z[:n], h0, cfg, lowest)
+    gx, gy = ground_tilt(x, y, zs, h0, cfg, lowest)
     az = np.arctan2(sy, sx)                                     # (W,) rad, column azimuth
     grade = (gx * np.cos(az) + gy * np.sin(az)).astype(np.float32)   # (W,) 1, dz / dr of the road plane
     road = np.zeros((h, w), bool)
