@@ -175,7 +175,7 @@ def test_walked_edges_repeat_np_interp(seed):
     rng = np.random.default_rng(seed)
     s = np.cumsum(rng.choice([0.0, 1e-12, 0.02, 0.05, 0.3, 100.0], 5000, p=[0.1, 0.05, 0.35, 0.3, 0.19, 0.01]))
     ramp = s + np.arange(s.size) * 1e-9
-    c = np.zeros((7, s.size + 1))
+    c = np.zeros((s.size + 1, K.SUMS_COLS))
     rows = np.sort(rng.choice(s.size, 700, replace=False))
     for near, far in ((0.1, 2.4), (0.0, 1e-9), (0.05, 1e6)):
         for q in (s, s[rows], s[::-1].copy(), ramp):     # sorted, a subset, unsorted, the ramp itself
@@ -199,27 +199,35 @@ def test_line_sums_and_thinning_match_numpy():
     u, c = K.line_sums_kernel(s, same, p[:, 2].copy(), np.abs(p[:, 1]), raised)
     ref = _ref_line_sums(s, same, p[:, 2])
     assert np.array_equal(u, ref.u)
-    for got, want in zip(c[:5], ref[1:]):
+    for got, want in zip(c.T[:5], ref[1:]):
         assert np.array_equal(got, want)
-    assert np.array_equal(c[5], prefix_sums(np.abs(p[:, 1])))
-    assert np.array_equal(c[6], prefix_sums(raised.astype(np.float64)))
+    assert np.array_equal(c[:, 5], prefix_sums(np.abs(p[:, 1])))
+    assert np.array_equal(c[:, 6], prefix_sums(raised.astype(np.float64)))
     for spacing in (0.08, 0.25, 1.0):
         b = np.floor(s / spacing)
         assert np.array_equal(K.thin_kernel(s, spacing), np.flatnonzero(np.concatenate([[True], b[1:] != b[:-1]])))
 
 
-def test_class_edge_rows_match_numpy():
+@pytest.mark.parametrize("runs", ["wide", "short"])
+def test_class_edge_rows_match_numpy(runs):
+    # Rows inside one class's run skip their searches (kernels.class_edge_rows): the same rows
+    # pass, for long runs (a road, its sidewalk) and short ones, rows sorted, thinned or unsorted.
     p, line, col = _rings(5)
     _, _, s = line_arc(p, line, col, 1856, True, CFG)
-    raised = np.abs(p[:, 1]) > 5.0
-    c = prefix_sums(raised.astype(np.float64))
+    rng = np.random.default_rng(5)
+    raised = np.abs(p[:, 1]) > 5.0 if runs == "wide" else rng.random(s.size) < 0.03
+    c = np.zeros((s.size + 1, K.SUMS_COLS))
+    c[:, 6] = prefix_sums(raised.astype(np.float64))
     e = WindowEdges(s)
     i0, i1 = _ref_edges(e.ramp, s - CFG.side_far), _ref_edges(e.ramp, s + CFG.side_far)
-    n_up = window_sum(c, i0, i1)
+    n_up = window_sum(c[:, 6], i0, i1)
     near = (n_up > 0) & (n_up < i1 - i0)
-    assert np.array_equal(K.class_edge_rows(e.ramp, s, np.zeros(0, np.int64), c, CFG.side_far), np.flatnonzero(near))
-    rows = np.arange(0, s.size, 3)
-    assert np.array_equal(K.class_edge_rows(e.ramp, s, rows, c, CFG.side_far), rows[near[rows]])
+    assert near.any() and not near.all()
+    assert np.array_equal(K.class_edge_rows(e.ramp, s, np.zeros(0, np.int64), raised, c, CFG.side_far),
+                          np.flatnonzero(near))
+    for rows in (np.arange(0, s.size, 3), np.sort(rng.choice(s.size, 500, replace=False)),
+                 rng.permutation(s.size)[:2000]):
+        assert np.array_equal(K.class_edge_rows(e.ramp, s, rows, raised, c, CFG.side_far), rows[near[rows]])
 
 
 @pytest.mark.parametrize("outward_rise, inward_weight, clean", [(True, 0.5, False), (False, 0.5, True), (True, 1.0, False)])
@@ -367,7 +375,7 @@ def test_step_limit_rows_match_road_line(cfg):
     for scale in (None, rng.uniform(0.5, 1.5, s.size)):
         q = np.sort(rng.choice(rows.size, 800, replace=False))          # candidate positions among the rows
         c = rows[q]
-        want = _ref_limit(c, q, p, sums, noise, scale, w, edges, rl, csum[6] if cfg.raised_share > 0 else None, cfg)
+        want = _ref_limit(c, q, p, sums, noise, scale, w, edges, rl, csum[:, 6] if cfg.raised_share > 0 else None, cfg)
         got = K.step_limit_rows(c, q, p[:, 0].copy(), p[:, 1].copy(), sums.u, noise,
                                 np.zeros(0) if scale is None else scale, np.stack([w.b0, w.b1, w.a0, w.a1]), rl.se,
                                 rl.road_after, rl.grade, rl.step, edges.ramp, edges.q, csum, cfg.height_min,
@@ -396,3 +404,23 @@ def test_neighbour_sums_match_bincount(seed):
     for g, w in zip(got, want):
         assert np.array_equal(g, w)
     assert np.array_equal(K.neighbour_sums(np.zeros((0, 2), np.int64), xy, line)[0], np.ones(p))
+
+
+def test_side_fits_match_side_fit():
+    # The peaks' road lines (height_step.line_candidates) from the entry-major sums, as road_line.side_fit.
+    p, line, col = _rings(13)
+    same, _, s = line_arc(p, line, col, 1856, True, CFG)
+    sums = _ref_line_sums(s, same, p[:, 2])
+    _, c = K.line_sums_kernel(s, same, p[:, 2].copy(), np.abs(p[:, 1]), np.zeros(0, bool))
+    rng = np.random.default_rng(13)
+    peak = np.sort(rng.choice(p.shape[0], 300, replace=False))
+    after = rng.random(300) < 0.5
+    e = WindowEdges(s)
+    i0 = np.where(after, e.at(CFG.side_near, peak), e.at(-CFG.side_far, peak))
+    i1 = np.where(after, e.at(CFG.side_far, peak), e.at(-CFG.side_near, peak))
+    i1[:5] = i0[:5]                                                 # empty and one-point windows
+    i1[5:10] = i0[5:10] + 1
+    want = side_fit(sums, i0, i1, 0.02)
+    for g, w in zip(K.side_fits(c, i0, i1, 0.02), (want.mean_u, want.mean_z, want.beta)):
+        assert np.array_equal(g, w)
+    assert (np.abs(want.beta) == 0.02).any()

@@ -268,7 +268,7 @@ def test_classes_must_agree_with_the_step(monkeypatch):
     assert not line_candidates(p, zero, zero, 1856, False, cfg, raised=np.zeros(y.size, bool)).peak.size
     assert not line_candidates(p, zero, zero, 1856, False, cfg, raised=np.ones(y.size, bool)).peak.size
     # The work is bounded to the class edges; computing every entry finds the same crossings.
-    everywhere = lambda edges, c_raised, far, rows: np.arange(edges.s.size) if rows is None else rows   # noqa: E731
+    everywhere = lambda edges, raised, c, far, rows: np.arange(edges.s.size) if rows is None else rows   # noqa: E731
     bounded = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0)
     monkeypatch.setattr(height_step, "class_edges", everywhere)
     whole = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0)

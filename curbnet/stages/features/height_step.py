@@ -27,10 +27,11 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .curb_foot import RoadLines, find_feet, foot_points
-from .kernels import before_resid_rows, class_edge_rows, line_sums_kernel, road_line_rows, step_limit_rows
-from .line_windows import DENSE, SideWindows, WindowEdges, thin_rows, window_rows, window_sum
+from .kernels import (before_resid_rows, class_edge_rows, line_sums_kernel, road_line_rows, side_fits,
+                      step_limit_rows)
+from .line_windows import DENSE, SideWindows, WindowEdges, column_sum, thin_rows, window_rows
 from .ring_continuity import line_arc
-from .road_line import LineSums, RoadLineStep, line_noise, side_fit
+from .road_line import RoadLineStep, line_noise
 
 if TYPE_CHECKING:
     from .config import FeatureConfig
@@ -85,7 +86,7 @@ def road_line_windows(edges: WindowEdges, c: np.ndarray, bad: np.ndarray | None,
     """The side windows and road-line step of the entries `edges` was made for, in one compiled pass
     (kernels.road_line_rows: what SideWindows.build and road_line.road_line_step compute, to the bit).
 
-    c : (7, M+1) prefix sums of kernels.line_sums_kernel; bad : optional (M,) int64 occlusion gaps
+    c : (M+1, 8) prefix sums of kernels.line_sums_kernel; bad : optional (M,) int64 occlusion gaps
     before each entry (clean_windows: a window holding one is not filled).
     """
     win, enough, vals, road_after = road_line_rows(
@@ -94,7 +95,7 @@ def road_line_windows(edges: WindowEdges, c: np.ndarray, bad: np.ndarray | None,
         float(cfg.inward_weight), bool(cfg.outward_rise))
     b0, b1, a0, a1 = win
     nb, na = np.maximum(b1 - b0, 1), np.maximum(a1 - a0, 1)
-    zb, za = window_sum(c[2], b0, b1), window_sum(c[2], a0, a1)
+    zb, za = column_sum(c, 2, b0, b1), column_sum(c, 2, a0, a1)
     w = SideWindows(b0, b1, a0, a1, nb, na, zb, za, zb / nb, za / na, enough)
     return w, RoadLineStep(vals[0], road_after, vals[1], vals[2], vals[3])
 
@@ -110,10 +111,11 @@ def sampled_resid(edges: WindowEdges, s: np.ndarray, c: np.ndarray, cfg: Feature
     return resid[enough], rows[enough]
 
 
-def class_edges(edges: WindowEdges, c_raised: np.ndarray, far: float, rows: np.ndarray | None) -> np.ndarray:
+def class_edges(edges: WindowEdges, raised: np.ndarray, c: np.ndarray, far: float, rows: np.ndarray | None
+                ) -> np.ndarray:
     """(R,) int64, the entries of rows (None: all) with both a raised-class and an other entry of
-    their line within +-far (m); c_raised (M+1,) prefix sums of the raised classes."""
-    return class_edge_rows(edges.ramp, edges.s, np.zeros(0, np.int64) if rows is None else rows, c_raised, float(far))
+    their line within +-far (m); raised (M,) bool, c (M+1, 8) prefix sums (column 6: the raised classes)."""
+    return class_edge_rows(edges.ramp, edges.s, np.zeros(0, np.int64) if rows is None else rows, raised, c, float(far))
 
 
 def _peaks(delta: np.ndarray, limit, half: tuple, floor: float, cfg: FeatureConfig) -> np.ndarray:
@@ -174,16 +176,16 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     line_edges = edges                                          # every entry's (for the noise)
     z = np.ascontiguousarray(p[:, 2])                           # (M,) m
     # Prefix sums over all entries in one pass: u (arc from the line start), u^2, z, u z, z^2, |y|, raised.
-    u, csum = line_sums_kernel(s, same, z, np.abs(p[:, 1]), np.zeros(0, bool) if raised is None else np.asarray(raised, bool))
-    sums = LineSums(u, *csum[:5])                               # csum (7, M+1): the prefix sums
-    ay = csum[5]                                                # (M+1,) m, prefix sums of |y|
-    bounded = raised is not None and cfg.raised_share > 0
+    raised = np.zeros(0, bool) if raised is None else np.asarray(raised, bool)
+    u, csum = line_sums_kernel(s, same, z, np.abs(p[:, 1]), raised)
+    # csum (M+1, 8): the prefix sums, entry-major (columns u, u^2, z, u z, z^2, |y|, raised).
+    bounded = raised.size > 0 and cfg.raised_share > 0
     if bounded:
         # With classes, a step can only pass where both kinds lie within side_far: the work is
         # bounded by the class edges, not by the road's area (a wide road holds most cells).
         if rows is not None and rows.size == 0:
             return none
-        rows = class_edges(edges, csum[6], cfg.side_far, rows)
+        rows = class_edges(edges, raised, csum, cfg.side_far, rows)
     if rows is not None:
         if rows.size == 0:
             return none
@@ -217,13 +219,13 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         at = lambda e: np.searchsorted(rows, e)                 # noqa: E731, entries -> positions in rows
 
     win = np.stack([w.b0, w.b1, w.a0, w.a1])                    # (4, R) int64 side window edges
-    share = float(cfg.raised_share) if raised is not None else 0.0
+    share = float(cfg.raised_share) if raised.size else 0.0
 
     def limit(c: np.ndarray) -> np.ndarray:                     # (C,) m, lower limits of entries c
         # road_line.step_limit (times scale) where sides_cover, levels_off and the class shares
         # pass (the raised side mostly sidewalk / ground, the road side mostly road), in one
         # compiled pass (kernels.step_limit_rows).
-        return step_limit_rows(c, at(c), p[:, 0], p[:, 1], sums.u, noise, np.zeros(0) if scale is None else scale,
+        return step_limit_rows(c, at(c), p[:, 0], p[:, 1], u, noise, np.zeros(0) if scale is None else scale,
                                win, se, road_after, grade, step, edges.ramp, edges.q, csum, float(cfg.height_min),
                                float(cfg.step_t), float(cfg.height_min_per_m), float(cfg.height_min_from),
                                float(cfg.side_cover), float(cfg.side_near), float(cfg.side_far),
@@ -249,16 +251,16 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     # The ego road's curbs rise away from it (|y| grows from the road side to the raised side):
     # a step down beyond a sidewalk (to lower ground) or up onto a median's far side is no foot
     # of the ego road's curb.
-    y_b = window_sum(ay, wk.b0, wk.b1) / wk.nb
-    y_a = window_sum(ay, wk.a0, wk.a1) / wk.na
+    y_b = column_sum(csum, 5, wk.b0, wk.b1) / wk.nb
+    y_a = column_sum(csum, 5, wk.a0, wk.a1) / wk.na
     rising = (y_a > y_b) != after if cfg.outward_rise else np.ones(peak.size, dtype=bool)
     i0, i1 = np.where(after, wk.a0, wk.b0), np.where(after, wk.a1, wk.b1)   # (P,) road window entries
     tol = np.maximum(cfg.foot_tol, cfg.foot_noise_k * noise[peak])      # (P,) m
     far = cfg.side_far                                          # m, the road window's length
     for refit in range(cfg.foot_refits + 1):
-        fit = side_fit(sums, i0, i1, cfg.road_slope_max)
-        road = RoadLines(fit.mean_u, fit.mean_z, fit.beta)
-        foot, found = find_feet(p, sums.u, line, peak, after, road, tol, cfg)
+        # road_line.side_fit's lines, compiled (kernels.side_fits)
+        road = RoadLines(*side_fits(csum, i0, i1, float(cfg.road_slope_max)))
+        foot, found = find_feet(p, u, line, peak, after, road, tol, cfg)
         if refit == cfg.foot_refits:
             break
         # A ring grazing a smeared face has its lower part inside the peak's road window, which
@@ -268,7 +270,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         j1 = np.where(after, np.searchsorted(s, sf + far, "left"), np.searchsorted(s, sf - cfg.side_near, "left"))
         enough = j1 - j0 >= cfg.min_side_points
         i0, i1 = np.where(enough, j0, i0), np.where(enough, j1, i1)
-    foot, located, f_ent, f_of = foot_points(p, sums.u, line, foot, found, after, road, delta[peak], tol, cfg, ring)
+    foot, located, f_ent, f_of = foot_points(p, u, line, foot, found, after, road, delta[peak], tol, cfg, ring)
     keep = (rising & located)[f_of]                              # feet only where the step rises outward
                                                                  # and the bottom edge is located
     f_ent, f_of = f_ent[keep], f_of[keep]

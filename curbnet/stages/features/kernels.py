@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+SUMS_COLS = 8   # columns of line_sums_kernel's prefix sums: seven sums and a pad to 64 bytes an entry
+
 @njit(inline="always")
 def _edge(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
     """Entry index of x in the strictly increasing ramp, as ceil(np.interp(x, ramp, arange(M), 0, M)),
@@ -135,16 +137,19 @@ def line_sums_kernel(s: np.ndarray, same: np.ndarray, z: np.ndarray, ay: np.ndar
 
         u_i = s_i - s_(start of i's line);  C_v[i+1] = C_v[i] + v_i  for v in u, u^2, z, u z, z^2, |y|, raised
 
-    raised may be empty (no classes). Returns u (M,) and the prefix sums (7, M+1).
+    raised may be empty (no classes). Returns u (M,) and the prefix sums (M+1, 8), entry-major
+    (column k holds C_v of the k-th v above; column 7 is padding): a window's sums at one entry
+    share one 64-byte cache line, where the rows of a (7, M+1) array took seven (on the KITTI
+    frame's 78k entries, 4.4 MB, the window lookups missed the cache on each).
     """
     m = s.shape[0]
     u = np.empty(m)
-    c = np.empty((7, m + 1))
+    c = np.empty((m + 1, SUMS_COLS))
     have_raised = raised.shape[0] == m
     s0 = s[0] if m else 0.0
     # Running sums in registers (the same additions in the same order as np.cumsum).
     t_u = t_uu = t_z = t_uz = t_zz = t_y = t_r = 0.0
-    c[:, 0] = 0.0
+    c[0, :] = 0.0
     for i in range(m):
         if i > 0 and not same[i - 1]:
             s0 = s[i]
@@ -158,13 +163,14 @@ def line_sums_kernel(s: np.ndarray, same: np.ndarray, z: np.ndarray, ay: np.ndar
         t_zz += zi * zi
         t_y += ay[i]
         t_r += 1.0 if have_raised and raised[i] else 0.0
-        c[0, i + 1] = t_u
-        c[1, i + 1] = t_uu
-        c[2, i + 1] = t_z
-        c[3, i + 1] = t_uz
-        c[4, i + 1] = t_zz
-        c[5, i + 1] = t_y
-        c[6, i + 1] = t_r
+        c[i + 1, 0] = t_u
+        c[i + 1, 1] = t_uu
+        c[i + 1, 2] = t_z
+        c[i + 1, 3] = t_uz
+        c[i + 1, 4] = t_zz
+        c[i + 1, 5] = t_y
+        c[i + 1, 6] = t_r
+        c[i + 1, 7] = 0.0
     return u, c
 
 
@@ -185,23 +191,45 @@ def thin_kernel(s: np.ndarray, spacing: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, c_raised: np.ndarray, far: float) -> np.ndarray:
+def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, raised: np.ndarray, c: np.ndarray,
+                    far: float) -> np.ndarray:
     """The entries of rows (all when empty) with both a raised-class and an other entry within +-far (m)
     of them on their line (height_step.class_edges): with n_up = C_raised[E(s+far)] - C_raised[E(s-far)],
 
         0 < n_up < E(s + far) - E(s - far)
+
+    raised (M,) bool and c (M+1, 8) its prefix sums in column 6 (line_sums_kernel's).
+
+    Most entries lie deep inside a run of one class, where the window holds one class only: when
+    ramp[r0] < s - far and s + far < ramp[r1 - 1] for the run [r0, r1) holding the entry, both
+    edges fall in [r0, r1 - 1] (E(x) is j or j + 1 for ramp[j] <= x < ramp[j + 1]), so n_up is 0
+    or the window's count and the entry fails without its two searches (KITTI rings: 35k rows,
+    ~9k near a class change).
     """
+    m = s.shape[0]
     all_rows = rows.shape[0] == 0
-    r = s.shape[0] if all_rows else rows.shape[0]
+    r = m if all_rows else rows.shape[0]
     out = np.empty(r, dtype=np.int64)
     n = 0
     j0 = 0
     j1 = 0
+    r0 = r1 = 0                                                 # the run [r0, r1) of one class holding i
     for k in range(r):
         i = k if all_rows else rows[k]
-        i0, j0 = _edge(ramp, s[i] + -far, j0)
-        i1, j1 = _edge(ramp, s[i] + far, j1)
-        n_up = c_raised[i1] - c_raised[i0]
+        lo, hi = s[i] + -far, s[i] + far
+        if i < r0 or i >= r1:
+            r0, r1 = i, i + 1
+            while r0 > 0 and raised[r0 - 1] == raised[i]:
+                r0 -= 1
+            while r1 < m and raised[r1] == raised[i]:
+                r1 += 1
+        if ramp[r0] < lo and hi < ramp[r1 - 1]:
+            # Hints for the next searches: any entry at or below their (larger) queries.
+            j0, j1 = r0, i
+            continue
+        i0, j0 = _edge(ramp, lo, j0)
+        i1, j1 = _edge(ramp, hi, j1)
+        n_up = c[i1, 6] - c[i0, 6]
         if n_up > 0 and n_up < i1 - i0:
             out[n] = i
             n += 1
@@ -216,12 +244,12 @@ def _side_fit(c: np.ndarray, i0: int, i1: int, max_slope: float):
         beta = S_uz / S_uu,  resid = sqrt((S_zz - beta S_uz) / (n - 2))
     """
     n = max(i1 - i0, 1)
-    su = c[0, i1] - c[0, i0]
-    sz = c[2, i1] - c[2, i0]
+    su = c[i1, 0] - c[i0, 0]
+    sz = c[i1, 2] - c[i0, 2]
     mu, mz = su / n, sz / n
-    suu = (c[1, i1] - c[1, i0]) - mu * su
-    suz = (c[3, i1] - c[3, i0]) - mu * sz
-    szz = (c[4, i1] - c[4, i0]) - mz * sz
+    suu = (c[i1, 1] - c[i0, 1]) - mu * su
+    suz = (c[i1, 3] - c[i0, 3]) - mu * sz
+    szz = (c[i1, 4] - c[i0, 4]) - mz * sz
     ok = suu > 1e-9
     beta = suz / suu if ok else 0.0
     ss = szz - beta * suz
@@ -230,6 +258,17 @@ def _side_fit(c: np.ndarray, i0: int, i1: int, max_slope: float):
     resid = math.sqrt(ss / max(n - 2, 1)) if (n >= 3 and ok) else np.nan
     beta = min(max(beta, -max_slope), max_slope)
     return n, mu, mz, beta, (suu if ok else np.inf), resid
+
+
+@njit(cache=True)
+def side_fits(c: np.ndarray, i0: np.ndarray, i1: np.ndarray, max_slope: float):
+    """The road lines (mean u, mean z, clipped slope) of P windows [i0, i1) from the prefix sums
+    c (M+1, 8): road_line.side_fit's mean_u, mean_z and beta (_side_fit), (P,) each."""
+    n_p = i0.shape[0]
+    mu, mz, beta = np.empty(n_p), np.empty(n_p), np.empty(n_p)
+    for q in range(n_p):
+        _, mu[q], mz[q], beta[q], _, _ = _side_fit(c, i0[q], i1[q], max_slope)
+    return mu, mz, beta
 
 
 @njit(cache=True)
@@ -242,7 +281,7 @@ def road_line_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, bad: np.ndarr
         gamma_before = mean z_B - (mean z_A - beta_A (mean u_A - mean u_B))
         se = sqrt(1/n_A + 1/n_B + (mean u_A - mean u_B)^2 / S_uu,road)
 
-    c : (7, M+1) prefix sums (line_sums_kernel); bad : (M,) int64 bad gaps before each entry,
+    c : (M+1, 8) prefix sums (line_sums_kernel); bad : (M,) int64 bad gaps before each entry,
     or empty (windows may hold occlusion gaps).
 
     Returns win (4, Q) int64 edges b0, b1, a0, a1; enough (Q,) bool; vals (4, Q): step (m, 0 where
@@ -280,7 +319,7 @@ def road_line_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, bad: np.ndarr
             up_before = -np.inf
         if outward_rise and inward_weight != 1:
             # The after side lies outward: mean |y| after > mean |y| before.
-            outward = (c[5, a1] - c[5, a0]) / max(a1 - a0, 1) > (c[5, b1] - c[5, b0]) / max(b1 - b0, 1)
+            outward = (c[a1, 5] - c[a0, 5]) / max(a1 - a0, 1) > (c[b1, 5] - c[b0, 5]) / max(b1 - b0, 1)
             if not (outward or up_after < 0):
                 up_after = inward_weight * up_after
             if not (not outward or up_before < 0):
@@ -477,7 +516,7 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
 
     x, y, u, noise, scale (M,) per entry (scale empty: none); se, road_after, grade, step (R,) per
     row; sq (R,) m the rows' arc (ramp's entries of sq -+ 2 side_far bound the outer windows);
-    cs (7, M+1) prefix sums (line_sums_kernel; row 6 the raised classes, used with raised_share > 0).
+    cs (M+1, 8) prefix sums (line_sums_kernel; column 6 the raised classes, used with raised_share > 0).
     Queries come sorted (c sorted): the outer windows' edges walk (_edge).
     """
     n_c = c.shape[0]
@@ -513,8 +552,8 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
                 o0 = a1
                 o1, j1 = _edge(ramp, sq[r] + 2 * far, j1)
             n_in, n_out = max(i1 - i0, 1), max(o1 - o0, 1)
-            z_in, z_out = (cs[2, i1] - cs[2, i0]) / n_in, (cs[2, o1] - cs[2, o0]) / n_out
-            u_in, u_out = (cs[0, i1] - cs[0, i0]) / n_in, (cs[0, o1] - cs[0, o0]) / n_out
+            z_in, z_out = (cs[i1, 2] - cs[i0, 2]) / n_in, (cs[o1, 2] - cs[o0, 2]) / n_out
+            u_in, u_out = (cs[i1, 0] - cs[i0, 0]) / n_in, (cs[o1, 0] - cs[o0, 0]) / n_out
             excess = (z_out - z_in) - max(grade[r], 0.0) * abs(u_out - u_in)
             flat = excess <= level_ratio * step[r]
             ok = ok and ((not needs_outer) if o1 - o0 < min_pts else flat)
@@ -522,8 +561,8 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
             r0, r1 = (b0, b1) if after else (a0, a1)            # raised side window
             d0, d1 = (a0, a1) if after else (b0, b1)            # road side window
             n_r, n_d = max(r1 - r0, 1), max(d1 - d0, 1)
-            ok = ok and (cs[6, r1] - cs[6, r0]) >= raised_share * n_r
-            ok = ok and n_d - (cs[6, d1] - cs[6, d0]) >= raised_share * n_d
+            ok = ok and (cs[r1, 6] - cs[r0, 6]) >= raised_share * n_r
+            ok = ok and n_d - (cs[d1, 6] - cs[d0, 6]) >= raised_share * n_d
         out[k] = lim if ok else np.inf
     return out
 

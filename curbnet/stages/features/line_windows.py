@@ -131,6 +131,13 @@ def window_sum(c: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
     return c.take(i1, mode="clip") - c.take(i0, mode="clip")
 
 
+def column_sum(c: np.ndarray, k: int, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
+    """Sums over entries [i0, i1) from column k of (M+1, K) entry-major prefix sums c.
+
+    Gathers the two columns' entries (take on a column view would copy the whole column first)."""
+    return c[i1, k] - c[i0, k]
+
+
 def prefix_sums(v: np.ndarray) -> np.ndarray:
     """(M+1,) prefix sums of (M,) v, starting at 0."""
     c = np.empty(v.shape[0] + 1)
