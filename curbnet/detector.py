@@ -205,8 +205,8 @@ class CurbDetector:
 
         if not off_road.any():
             log.info("%s: no off-road points: road angles default to 0/180 deg", scan.name)
-        blocking = off_road & (scan.xyz[..., 2] >= cfg.road_angles.min_height)   # (H, W) bool
-        angles = road_angles(scan.xyz, blocking, cfg.road_angles, drivable)  # (K,) deg
+        # Off-road cells at least min_height high block the beams (tested inside the beam pass).
+        angles = road_angles(scan.xyz, off_road, cfg.road_angles, drivable, cfg.road_angles.min_height)   # (K,) deg
         n_ahead, n_behind = count_ahead_behind(angles)
         forward, rear = forward_rear(angles)
         lap("road_angles")

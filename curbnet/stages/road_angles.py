@@ -10,6 +10,7 @@ side and are at least `min_sector_deg` wide at them; peak centres closer than `m
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,7 @@ class RoadAnglesConfig:
 
 
 def beam_profile(xyz: np.ndarray, blocking: np.ndarray, cfg: RoadAnglesConfig,
-                 drivable: np.ndarray | None = None) -> np.ndarray:
+                 drivable: np.ndarray | None = None, min_z: float | None = None) -> np.ndarray:
     """(S,) normalized beam length in [0, 1] per sector, sector s spanning [s, s+1) * sector_deg CCW.
 
     The nearest obstacle of a sector is the nearest of its columns' nearest obstacles, so the
@@ -54,18 +55,21 @@ def beam_profile(xyz: np.ndarray, blocking: np.ndarray, cfg: RoadAnglesConfig,
     drivable : optional (H, W) bool, Road / Road Marking cells; with it a beam also ends where
         the road surface seen in its sector ends, so open ground, plazas and sidewalks (on-road,
         but not road) do not read as roads in sparse scenes without buildings
+    min_z : optional m, sensor frame; blocking cells lower than this do not block (as
+        blocking & (z >= min_z), compared in xyz's dtype, but inside the one pass over the image)
     """
     n_sec = int(round(360.0 / cfg.sector_deg))
-    cols = np.arange(xyz.shape[1])
     have_road = drivable is not None and cfg.road_extent
+    xyz = np.ascontiguousarray(xyz, dtype=np.float32)
     near_row, near_r2, far_row, far_r2 = column_extremes(
-        np.ascontiguousarray(xyz, dtype=np.float32), np.ascontiguousarray(blocking, dtype=bool),
-        np.ascontiguousarray(drivable, dtype=bool) if have_road else np.zeros((0, 0), bool))
+        xyz, np.ascontiguousarray(blocking, dtype=bool),
+        np.ascontiguousarray(drivable, dtype=bool) if have_road else np.zeros((0, 0), bool),
+        np.float32(-np.inf if min_z is None else min_z), min_z is not None)
     beam = np.full(n_sec, cfg.beam_range)                                 # (S,) m, open by default
-    _into_sectors(beam, xyz, near_row, near_r2, cols, np.minimum, cfg, n_sec)
+    _into_sectors(beam, xyz, near_row, near_r2, True, cfg, n_sec)
     if have_road:
         reach = np.zeros(n_sec)                                           # (S,) m, farthest road seen
-        _into_sectors(reach, xyz, far_row, far_r2, cols, np.maximum, cfg, n_sec)
+        _into_sectors(reach, xyz, far_row, far_r2, False, cfg, n_sec)
         beam = np.minimum(beam, np.where(reach > 0, reach + cfg.road_slack, 0.0))
     return circular_median(beam / cfg.beam_range, cfg.median_size)
 
@@ -76,8 +80,14 @@ def circular_median(x: np.ndarray, size: int) -> np.ndarray:
 
     Sample i's window is x[i - size//2 .. i + size - 1 - size//2], wrapping (for an even size one
     more sample before i than after); its median is the element of rank size//2 in it, which for an
-    even size is the upper of the two middle ones, as in scipy (no mean of the two).
+    even size is the upper of the two middle ones, as in scipy (no mean of the two). One compiled
+    pass (`_circular_median`; np.pad and a sliding window view cost ~0.3 ms a frame in calls alone).
     """
+    return _circular_median(np.ascontiguousarray(x, dtype=np.float64), int(size))
+
+
+def circular_median_numpy(x: np.ndarray, size: int) -> np.ndarray:
+    """`circular_median` in NumPy, the reference its kernel is tested against."""
     half = size // 2
     padded = np.pad(x, (half, size - 1 - half), mode="wrap")             # (S + size - 1,), wraps again if size > S
     windows = np.lib.stride_tricks.sliding_window_view(padded, size)      # (S, size) view
@@ -85,13 +95,29 @@ def circular_median(x: np.ndarray, size: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def column_extremes(xyz: np.ndarray, blocking: np.ndarray, drivable: np.ndarray):
+def _circular_median(x: np.ndarray, size: int) -> np.ndarray:
+    """Each wrapped window sorted (np.sort: NaN last, as np.partition), its element of rank size // 2."""
+    n = x.shape[0]
+    half = size // 2
+    out = np.empty(n)
+    win = np.empty(size)
+    for i in range(n):
+        for k in range(size):
+            win[k] = x[(i - half + k) % n]
+        out[i] = np.sort(win)[half]
+    return out
+
+
+@njit(cache=True)
+def column_extremes(xyz: np.ndarray, blocking: np.ndarray, drivable: np.ndarray, min_z: np.float32 = np.float32(0.0),
+                    use_min_z: bool = False):
     """Per column, the nearest blocking and the farthest drivable cell, in one pass over the image.
 
     With r2 = x^2 + y^2 (float32, m^2), as np.argmin / np.argmax over the columns of
     where(blocking, r2, inf) and where(drivable, r2, -inf): the first row of the extreme (a NaN
     counts as the extreme, as in NumPy), and its value (+-inf: none). drivable may be (0, 0): not used.
-    Returns near_row, near_r2, far_row, far_r2: (W,) each.
+    With use_min_z, blocking is blocking & (z >= min_z) (float32). Returns near_row, near_r2,
+    far_row, far_r2: (W,) each.
     """
     h, w = blocking.shape
     use_far = drivable.shape[0] == h
@@ -101,7 +127,7 @@ def column_extremes(xyz: np.ndarray, blocking: np.ndarray, drivable: np.ndarray)
     near_nan, far_nan = np.zeros(w, dtype=np.bool_), np.zeros(w, dtype=np.bool_)
     for r in range(h):
         for c in range(w):
-            b = blocking[r, c]
+            b = blocking[r, c] and (not use_min_z or xyz[r, c, 2] >= min_z)
             d = use_far and drivable[r, c]
             if not (b or d):
                 continue
@@ -114,26 +140,57 @@ def column_extremes(xyz: np.ndarray, blocking: np.ndarray, drivable: np.ndarray)
     return near_row, near_r2, far_row, far_r2
 
 
-def _into_sectors(out, xyz, row, r2, cols, ufunc, cfg, n_sec) -> None:
-    """Each column's extreme (row (W,), squared range r2 (W,) m^2, +-inf: none) into its sector by `ufunc.at`."""
-    rc = r2.astype(np.float64)                                            # (W,) m^2
-    ok = np.isfinite(rc)
-    rc = np.sqrt(np.where(ok, rc, 0.0))                                   # (W,) m
-    p = xyz[row[ok], cols[ok]]                                            # (n, 3) m
-    az = np.degrees(np.arctan2(p[:, 1], p[:, 0])) % 360.0                 # (n,) deg CCW from forward
-    ufunc.at(out, np.minimum((az / cfg.sector_deg).astype(np.int64), n_sec - 1), np.minimum(rc[ok], cfg.beam_range))
+def _into_sectors(out, xyz, row, r2, nearest, cfg, n_sec) -> None:
+    """Each column's extreme (row (W,), squared range r2 (W,) m^2, +-inf: none) into its sector:
+    the smallest range there (nearest) or the largest, as np.minimum.at / np.maximum.at."""
+    rc, p = column_points(xyz, row, r2)                                  # (n,) m float64, (n, 3) m float32
+    # NumPy's float32 arctan2 over the same strided columns as before (a loop on other strides may round apart).
+    az = np.degrees(np.arctan2(p[:, 1], p[:, 0])) % 360.0                 # (n,) deg CCW from forward, float32
+    sector = np.minimum((az / cfg.sector_deg).astype(np.int64), n_sec - 1)
+    reduce_at(out, sector, np.minimum(rc, cfg.beam_range), nearest)
+
+
+@njit(cache=True)
+def column_points(xyz: np.ndarray, row: np.ndarray, r2: np.ndarray):
+    """The n columns with an extreme (r2 finite), in column order: its horizontal range sqrt(r2)
+    (n,) float64 m and its cell's point (n, 3) float32 m (as xyz[row[ok], cols[ok]])."""
+    w = r2.shape[0]
+    n = 0
+    for c in range(w):
+        n += np.isfinite(r2[c])
+    rc, p = np.empty(n), np.empty((n, 3), dtype=xyz.dtype)
+    k = 0
+    for c in range(w):
+        if np.isfinite(r2[c]):
+            rc[k] = math.sqrt(np.float64(r2[c]))
+            p[k, 0], p[k, 1], p[k, 2] = xyz[row[c], c, 0], xyz[row[c], c, 1], xyz[row[c], c, 2]
+            k += 1
+    return rc, p
+
+
+@njit(cache=True)
+def reduce_at(out: np.ndarray, idx: np.ndarray, v: np.ndarray, smallest: bool) -> None:
+    """np.minimum.at(out, idx, v) (smallest) or np.maximum.at, in place; v finite."""
+    for k in range(idx.shape[0]):
+        i = idx[k]
+        if smallest:
+            if v[k] < out[i]:
+                out[i] = v[k]
+        elif v[k] > out[i]:
+            out[i] = v[k]
 
 
 def road_angles(xyz: np.ndarray, blocking: np.ndarray, cfg: RoadAnglesConfig,
-                drivable: np.ndarray | None = None) -> np.ndarray:
+                drivable: np.ndarray | None = None, min_z: float | None = None) -> np.ndarray:
     """Centre angles (deg, 0-360 CCW from forward) of the road segments, sorted.
 
     xyz (H, W, 3) metres, sensor frame; blocking (H, W) bool, the off-road cells that block beams;
-    drivable (H, W) bool, optional road cells (see `beam_profile`).
+    drivable (H, W) bool, optional road cells; min_z optional m, lower blocking cells do not
+    block (see `beam_profile`).
 
     Every sector open (no obstacle at all) gives no angles; the caller falls back to 0/180 deg.
     """
-    prof = beam_profile(xyz, blocking, cfg, drivable)                     # (S,) in [0, 1]
+    prof = beam_profile(xyz, blocking, cfg, drivable, min_z)              # (S,) in [0, 1]
     n = prof.size
     if np.ptp(prof) < cfg.min_prominence:
         return np.zeros(0)            # all open (or all closed): no direction stands out

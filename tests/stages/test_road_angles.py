@@ -69,3 +69,40 @@ def test_column_extremes_kernel_matches_numpy_argmin_argmax():
         want = arg(masked, axis=0)
         assert np.array_equal(row, want)
         assert np.array_equal(val, masked[want, cols], equal_nan=True) and val.dtype == np.float32
+    # The height test inside the pass: blocking & (z >= min_z), compared in float32 as NumPy does.
+    z_min = float(np.median(xyz[..., 2]))
+    low = column_extremes(xyz, blocking & (xyz[..., 2] >= z_min), drivable)
+    for got, want in zip(column_extremes(xyz, blocking, drivable, np.float32(z_min), True), low):
+        assert np.array_equal(got, want, equal_nan=True)
+
+
+def test_beam_profile_kernels_match_numpy():
+    # column_points / reduce_at and the compiled circular median give what the NumPy
+    # version (fancy index, ufunc.at, pad + sliding window + partition) gave, to the bit.
+    from curbnet.stages.road_angles import (beam_profile, circular_median, circular_median_numpy, column_points,
+                                            reduce_at)
+    rng = np.random.default_rng(4)
+    xyz = rng.uniform(-40, 40, (16, 360, 3)).astype(np.float32)
+    r2 = np.where(rng.random(360) < 0.8, rng.uniform(0, 900, 360), np.inf).astype(np.float32)
+    row = rng.integers(0, 16, 360)
+    ok = np.isfinite(r2)
+    rc, p = column_points(xyz, row, r2)
+    assert np.array_equal(rc, np.sqrt(np.where(ok, r2.astype(np.float64), 0.0))[ok])
+    assert np.array_equal(p, xyz[row[ok], np.arange(360)[ok]])
+    idx, v = rng.integers(0, 50, 400), rng.uniform(0, 30, 400)
+    for smallest, ufunc, start in ((True, np.minimum, 30.0), (False, np.maximum, 0.0)):
+        got, want = np.full(50, start), np.full(50, start)
+        reduce_at(got, idx, v, smallest)
+        ufunc.at(want, idx, v)
+        assert np.array_equal(got, want)
+    for size in (1, 4, 5, 9):
+        x = np.round(rng.random(90), 1)                         # ties
+        assert np.array_equal(circular_median(x, size), circular_median_numpy(x, size))
+    scan = make_scan()
+    roi = roi_mask(scan.xyz, scan.valid, RoiConfig())
+    _, off = split_on_off(scan.labels, roi)
+    cfg = RoadAnglesConfig()
+    drivable = roi & np.isin(scan.labels, DRIVABLE_IDS)
+    want = beam_profile(scan.xyz, off & (scan.xyz[..., 2] >= cfg.min_height), cfg, drivable)
+    assert np.array_equal(beam_profile(scan.xyz, off, cfg, drivable, cfg.min_height), want)
+    assert np.ptp(want) > 0.1
