@@ -18,7 +18,7 @@ from .errors import CurbnetInputError
 from .heap import retain_freed_memory
 from .stages.features import FeatureConfig, curb_features
 from .classes import GROUND, SIDEWALK
-from .stages.fitting import FitConfig, fit_covariance, innermost, left_of, ransac_quadratic
+from .stages.fitting import FitConfig, curve_band, fit_covariance, innermost, left_of, ransac_quadratic
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
 from .stages.road_angles import RoadAnglesConfig, count_ahead_behind, forward_rear, road_angles
@@ -293,21 +293,15 @@ class CurbDetector:
         Near the ego the rings run along the curb, so no ring shows a step there; the fit found
         from the crossings farther out still says where the curb is.
         """
-        out = np.zeros(on_road.shape, dtype=bool)
-        x, y = xyz[..., 0], xyz[..., 1]
-        cells = np.flatnonzero(on_road)                                    # (M,) only on-road cells can be curb
-        xr, yr = x.reshape(-1)[cells], y.reshape(-1)[cells]                # (M,) m, float32
-        near = np.zeros(cells.size, dtype=bool)
+        coefs, spans = [], []
         for side in ("left", "right"):
             coef, inl = fits[side], inliers[side]
             if not np.isfinite(coef).all() or not inl.any():
                 continue
-            xs = x[inl]
-            # The curve only where it has data: polyval per element, so on the span's cells alone.
-            span = np.flatnonzero((xr >= xs.min()) & (xr <= xs.max()))
-            near[span] |= np.abs(yr[span] - np.polyval(coef, xr[span])) <= self.config.fit_band_m
-        out.reshape(-1)[cells[near]] = True
-        return out
+            xs = xyz[..., 0][inl]                                      # (n,) m, the inliers' x
+            coefs.append(coef)
+            spans.append((xs.min(), xs.max()))   # the curve only where it has data
+        return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m)
 
     def _move_queue(self, scan: Scan, off_xyz: np.ndarray) -> None:
         """Bring the queued candidates into this frame by the ego motion (ICP, or poses)."""

@@ -241,3 +241,52 @@ def _refit(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.nd
     rhs = np.zeros(A.shape[0])
     rhs[:x.size] = y * np.sqrt(w) / (0.5 * cfg.max_distance)
     return np.linalg.lstsq(A, rhs, rcond=None)[0]
+
+
+def curve_band(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float) -> np.ndarray:
+    """(H, W) bool, on-road cells within band (m, in y) of a fitted curve inside its x span.
+
+    xyz (H, W, 3) float32 metres, sensor frame; on_road (H, W) bool; coefs: (3,) float (a, b, c)
+    per curve, spans: (lo, hi) x range per curve, in xyz's dtype (its inliers' min and max).
+    One compiled pass over the image (_curve_band); `curve_band_numpy` is its reference.
+    """
+    k = len(coefs)
+    c = np.asarray(coefs, dtype=np.float64).reshape(k, 3)
+    s = np.asarray(spans, dtype=xyz.dtype).reshape(k, 2)
+    return _curve_band(np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), c, s, float(band))
+
+
+def curve_band_numpy(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float) -> np.ndarray:
+    """`curve_band` in NumPy: np.polyval on the span's cells (polyval is per element)."""
+    out = np.zeros(on_road.shape, dtype=bool)
+    x, y = xyz[..., 0], xyz[..., 1]
+    cells = np.flatnonzero(on_road)                                    # (M,) only on-road cells can be curb
+    xr, yr = x.reshape(-1)[cells], y.reshape(-1)[cells]                # (M,) m, float32
+    near = np.zeros(cells.size, dtype=bool)
+    for coef, (lo, hi) in zip(coefs, spans):
+        span = np.flatnonzero((xr >= lo) & (xr <= hi))
+        near[span] |= np.abs(yr[span] - np.polyval(coef, xr[span])) <= band
+    out.reshape(-1)[cells[near]] = True
+    return out
+
+
+@njit(cache=True)
+def _curve_band(xyz, on_road, coefs, spans, band):
+    """np.polyval's Horner steps as NumPy runs them on a float32 x: y = 0 * x in float32, then
+    y = y x + c in float64 (a float64 coefficient promotes), |y_cell - y| in float64."""
+    h, w = on_road.shape
+    out = np.zeros((h, w), dtype=np.bool_)
+    zero = np.zeros(1, dtype=xyz.dtype)[0]
+    for r in range(h):
+        for col in range(w):
+            if not on_road[r, col]:
+                continue
+            x, y = xyz[r, col, 0], xyz[r, col, 1]
+            for k in range(coefs.shape[0]):
+                if x >= spans[k, 0] and x <= spans[k, 1]:
+                    v = np.float64(zero * x) + coefs[k, 0]
+                    for j in range(1, coefs.shape[1]):
+                        v = v * np.float64(x) + coefs[k, j]
+                    if abs(np.float64(y) - v) <= band:
+                        out[r, col] = True
+    return out

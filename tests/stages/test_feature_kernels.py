@@ -304,6 +304,9 @@ def test_line_entries_order_cells_as_flatnonzero():
     cell, line, other, p = K.line_entries(sub, xyz, False)
     assert np.array_equal(cell, row_of * 40 + col_of) and np.array_equal(line, col_of) and np.array_equal(other, row_of)
     assert np.array_equal(p.T, flat[row_of * 40 + col_of].astype(np.float64))
+    # The same column entries reordered from the ring entries (kernels.column_entries).
+    for got, want in zip(K.column_entries(*K.line_entries(sub, xyz, True), 40), (cell, line, other, p)):
+        assert np.array_equal(got, want)
 
 
 @pytest.mark.parametrize("gap, face", [(0.2, 0.2), (0.0, 0.0), (0.05, 0.5)])
@@ -424,3 +427,14 @@ def test_side_fits_match_side_fit():
     for g, w in zip(K.side_fits(c, i0, i1, 0.02), (want.mean_u, want.mean_z, want.beta)):
         assert np.array_equal(g, w)
     assert (np.abs(want.beta) == 0.02).any()
+
+
+def test_spread_candidates_match_unique():
+    # The cells around the feet, flagged and read back in order, are np.unique's (edges, wrap, overlaps).
+    from curbnet.stages.features.curb_foot import SPREAD_COLS, SPREAD_ROWS, spread_candidates_numpy
+    rng = np.random.default_rng(14)
+    on_road, marked = rng.random((20, 120)) < 0.7, rng.random((20, 120)) < 0.2
+    for fr, fc in ((rng.integers(0, 20, 30), rng.integers(0, 120, 30)), (np.array([0, 19, 19]), np.array([0, 119, 3])),
+                   (np.zeros(0, np.int64), np.zeros(0, np.int64))):
+        got = K.spread_candidates(fr, fc, on_road, marked, SPREAD_ROWS, SPREAD_COLS)
+        assert np.array_equal(got, spread_candidates_numpy(fr, fc, on_road, marked)) and got.dtype == np.int64

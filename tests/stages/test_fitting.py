@@ -96,3 +96,22 @@ def test_hypothesis_scores_match_numpy(s):
     got = hypothesis_scores(coef, xs, ys, ws, 3.0)
     assert np.array_equal(got, want)
     assert (want > 0).any()
+
+
+def test_curve_band_matches_numpy_polyval():
+    # The compiled band around the fits (detector._near_fits) marks what np.polyval on the span's
+    # float32 cells marked, to the bit: cells placed on the band's edges, spans cut, one or two curves.
+    from curbnet.stages.fitting import curve_band, curve_band_numpy
+    rng = np.random.default_rng(21)
+    xyz = rng.uniform(-30, 30, (32, 200, 3)).astype(np.float32)
+    coefs = [np.array([0.002, -0.05, 4.0]), np.array([-0.001, 0.1, -3.5])]
+    x = xyz[..., 0].astype(np.float64)
+    for k, (coef, shift) in enumerate(zip(coefs, (0.15, -0.15))):       # cells on the band's edge and inside
+        xyz[k::3, ::2, 1] = (np.polyval(coef, x[k::3, ::2]) + shift).astype(np.float32)
+        xyz[k::3, 1::4, 1] = (np.polyval(coef, x[k::3, 1::4]) + 0.5 * shift).astype(np.float32)
+    on_road = rng.random((32, 200)) < 0.8
+    spans = [(np.float32(-20.0), np.float32(25.0)), (np.float32(-30.0), np.float32(5.5))]
+    for k in (0, 1, 2):
+        got = curve_band(xyz, on_road, coefs[:k], spans[:k], 0.15)
+        want = curve_band_numpy(xyz, on_road, coefs[:k], spans[:k], 0.15)
+        assert np.array_equal(got, want) and (k == 0 or got.sum() > 50)

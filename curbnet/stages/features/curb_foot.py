@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .kernels import find_feet_kernel, foot_points_kernel
+from .kernels import find_feet_kernel, foot_points_kernel, spread_candidates
 
 if TYPE_CHECKING:
     from .config import FeatureConfig
@@ -131,11 +131,9 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
         return marked
     h, w = feet.shape
     fr, fc = np.nonzero(feet)                                   # (F,) rows, columns of the feet (few)
-    dr, dc = np.mgrid[-SPREAD_ROWS:SPREAD_ROWS + 1, -SPREAD_COLS:SPREAD_COLS + 1].reshape(2, 1, -1)
-    r, c = fr[:, None] + dr[0], (fc[:, None] + dc[0]) % w      # (F, S) cells around each foot, azimuth wraps
-    inside = (r >= 0) & (r < h)
-    cand = np.unique(r[inside] * w + c[inside])                 # (C,) flat cells within the search
-    cand = cand[on_road.reshape(-1)[cand] & ~marked.reshape(-1)[cand]]
+    # (C,) flat cells within the search, ascending: on-road, not yet marked (spread_candidates_numpy).
+    cand = spread_candidates(fr, fc, np.ascontiguousarray(on_road), np.ascontiguousarray(marked), SPREAD_ROWS,
+                             SPREAD_COLS)
     if cand.size == 0:
         return marked
     from scipy.spatial import cKDTree
@@ -147,3 +145,14 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     out = marked.copy()
     out.reshape(-1)[cand[d <= cfg.spread_m]] = True
     return out
+
+
+def spread_candidates_numpy(fr: np.ndarray, fc: np.ndarray, on_road: np.ndarray, marked: np.ndarray) -> np.ndarray:
+    """kernels.spread_candidates in NumPy (its reference in the tests): the cells around the feet
+    (fr, fc) (F,), on-road and not marked, as ascending flat cells."""
+    h, w = on_road.shape
+    dr, dc = np.mgrid[-SPREAD_ROWS:SPREAD_ROWS + 1, -SPREAD_COLS:SPREAD_COLS + 1].reshape(2, 1, -1)
+    r, c = fr[:, None] + dr[0], (fc[:, None] + dc[0]) % w      # (F, S) cells around each foot, azimuth wraps
+    inside = (r >= 0) & (r < h)
+    cand = np.unique(r[inside] * w + c[inside])                 # (C,) flat cells within the search
+    return cand[on_road.reshape(-1)[cand] & ~marked.reshape(-1)[cand]]
