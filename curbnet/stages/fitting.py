@@ -204,12 +204,14 @@ def hypothesis_scores(coef: np.ndarray, xs: np.ndarray, ys: np.ndarray, ws: np.n
 def _design(x: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:
     """(n + k, 3) weighted design rows of y = a x^2 + b x + c, then one row per active prior."""
     sw = np.sqrt(w) / (0.5 * cfg.max_distance)                  # (n,) 1/m, inlier residual scale
-    A = np.stack([x * x, x, np.ones_like(x)], axis=1) * sw[:, None]   # (n, 3)
-    for k, std in ((0, cfg.curvature_std), (1, cfg.slope_std)):
-        if std > 0:
-            row = np.zeros(3)
-            row[k] = 1.0 / std
-            A = np.vstack([A, row])
+    priors = [(k, std) for k, std in ((0, cfg.curvature_std), (1, cfg.slope_std)) if std > 0]
+    n = x.shape[0]
+    A = np.zeros((n + len(priors), 3))                          # filled in place: stack and vstack cost more
+    A[:n, 0] = (x * x) * sw                                     # the products np.stack([x^2, x, 1]) * sw takes
+    A[:n, 1] = x * sw
+    A[:n, 2] = 1.0 * sw
+    for i, (k, std) in enumerate(priors):
+        A[n + i, k] = 1.0 / std
     return A
 
 

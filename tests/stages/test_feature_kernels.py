@@ -206,6 +206,12 @@ def test_line_sums_and_thinning_match_numpy():
     for spacing in (0.08, 0.25, 1.0):
         b = np.floor(s / spacing)
         assert np.array_equal(K.thin_kernel(s, spacing), np.flatnonzero(np.concatenate([[True], b[1:] != b[:-1]])))
+    # arc_tables: the ramp and two thinnings in one pass.
+    for a, b in ((0.08, 0.25), (0.0, 0.25), (1.0, 0.0)):
+        ramp, thin_a, thin_b = K.arc_tables(s, a, b)
+        assert np.array_equal(ramp, WindowEdges(s).ramp)
+        for got, spacing in ((thin_a, a), (thin_b, b)):
+            assert np.array_equal(got, K.thin_kernel(s, spacing) if spacing > 0 else np.zeros(0, np.int64))
 
 
 @pytest.mark.parametrize("runs", ["wide", "short"])

@@ -309,3 +309,11 @@ def test_spread_cells_marks_on_road_cells_near_marked_ones_only():
     m0 = np.zeros((h, w), bool)
     m0[2, 0] = True
     assert spread_cells(xyz, on, m0, m0, FeatureConfig(spread_m=0.16))[2, w - 1]
+
+
+def test_sorted_median_is_np_median():
+    from curbnet.stages.features.road_line import sorted_median
+    rng = np.random.default_rng(15)
+    for n in (1, 2, 3, 4, 7, 64):
+        v = np.round(rng.uniform(0, 0.05, n), 3)            # ties
+        assert sorted_median(v) == float(np.median(v)) and type(sorted_median(v)) is float

@@ -115,3 +115,19 @@ def test_curve_band_matches_numpy_polyval():
         got = curve_band(xyz, on_road, coefs[:k], spans[:k], 0.15)
         want = curve_band_numpy(xyz, on_road, coefs[:k], spans[:k], 0.15)
         assert np.array_equal(got, want) and (k == 0 or got.sum() > 50)
+
+
+def test_design_rows_match_stack():
+    # The refit's design matrix filled in place equals np.stack / np.vstack's (fitting._design).
+    from curbnet.stages.fitting import _design
+    rng = np.random.default_rng(22)
+    x, w = rng.uniform(-25, 25, 200), rng.uniform(0.1, 1.0, 200)
+    for cfg in (FitConfig(), FitConfig(curvature_std=0.0), FitConfig(curvature_std=0.0, slope_std=0.0)):
+        sw = np.sqrt(w) / (0.5 * cfg.max_distance)
+        want = np.stack([x * x, x, np.ones_like(x)], axis=1) * sw[:, None]
+        for k, std in ((0, cfg.curvature_std), (1, cfg.slope_std)):
+            if std > 0:
+                row = np.zeros(3)
+                row[k] = 1.0 / std
+                want = np.vstack([want, row])
+        assert np.array_equal(_design(x, w, cfg), want)

@@ -27,9 +27,9 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .curb_foot import RoadLines, find_feet, foot_points
-from .kernels import (before_resid_rows, class_edge_rows, line_sums_kernel, road_line_rows, side_fits,
+from .kernels import (arc_tables, before_resid_rows, class_edge_rows, line_sums_kernel, road_line_rows, side_fits,
                       step_limit_rows)
-from .line_windows import DENSE, SideWindows, WindowEdges, column_sum, thin_rows, window_rows
+from .line_windows import DENSE, SideWindows, WindowEdges, column_sum, thin_rows, thinned, window_rows
 from .ring_continuity import line_arc
 from .road_line import RoadLineStep, line_noise
 
@@ -100,11 +100,12 @@ def road_line_windows(edges: WindowEdges, c: np.ndarray, bad: np.ndarray | None,
     return w, RoadLineStep(vals[0], road_after, vals[1], vals[2], vals[3])
 
 
-def sampled_resid(edges: WindowEdges, s: np.ndarray, c: np.ndarray, cfg: FeatureConfig
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def sampled_resid(edges: WindowEdges, s: np.ndarray, c: np.ndarray, cfg: FeatureConfig,
+                  rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The before windows' fit residual std (m) at entries every NOISE_SPACING_M of arc with both
-    windows filled, and those entries: (Q,) each."""
-    rows = thin_rows(s, NOISE_SPACING_M)
+    windows filled, and those entries: (Q,) each. rows: thin_rows(s, NOISE_SPACING_M) when the
+    caller has it (None: computed here, or all entries)."""
+    rows = thin_rows(s, NOISE_SPACING_M) if rows is None else rows
     rows = np.arange(s.shape[0]) if rows is None else rows
     resid, enough = before_resid_rows(edges.ramp, s[rows], c, float(cfg.side_near), float(cfg.side_far),
                                       int(cfg.min_side_points), float(cfg.road_slope_max))
@@ -169,17 +170,24 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     if m < 2:
         return none
     same, pair_ok, s = line_arc(p, line, col, width, ring, cfg)
-    edges = WindowEdges(s)
+    bounded = raised is not None and cfg.raised_share > 0
+    # One pass over s: the window ramp, the rings' evaluation rows (thin_rows at eval_spacing_m) and,
+    # with classes, the noise sample's rows (thin_rows at NOISE_SPACING_M, sampled_resid).
+    ramp, thin_eval, thin_noise = arc_tables(s, float(cfg.eval_spacing_m) if ring else 0.0,
+                                             NOISE_SPACING_M if noise is None and bounded else 0.0)
+    edges = WindowEdges(s, ramp=ramp)
     # Rings are dense (nearly every entry holds both windows); columns are not. Near rings hold a
     # point every 1-2 cm: the step is evaluated every eval_spacing_m (the windows still sum every point).
-    rows = thin_rows(s, cfg.eval_spacing_m) if ring else window_rows(s, edges.ramp, cfg)   # (R,) entries; None: all
+    if ring:
+        rows = thinned(thin_eval, m) if cfg.eval_spacing_m > 0 else None   # (R,) entries; None: all
+    else:
+        rows = window_rows(s, edges.ramp, cfg)
     line_edges = edges                                          # every entry's (for the noise)
     z = np.ascontiguousarray(p[:, 2])                           # (M,) m
     # Prefix sums over all entries in one pass: u (arc from the line start), u^2, z, u z, z^2, |y|, raised.
     raised = np.zeros(0, bool) if raised is None else np.asarray(raised, bool)
     u, csum = line_sums_kernel(s, same, z, np.abs(p[:, 1]), raised)
     # csum (M+1, 8): the prefix sums, entry-major (columns u, u^2, z, u z, z^2, |y|, raised).
-    bounded = raised.size > 0 and cfg.raised_share > 0
     if bounded:
         # With classes, a step can only pass where both kinds lie within side_far: the work is
         # bounded by the class edges, not by the road's area (a wide road holds most cells).
@@ -204,7 +212,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     resid = (rl.resid[w.enough], r_all[w.enough])
     if noise is None and bounded:
         # The noise is the line's, not its class edges' (where windows span the face).
-        resid = sampled_resid(line_edges, s, csum, cfg)
+        resid = sampled_resid(line_edges, s, csum, cfg, thinned(thin_noise, m))
     if noise is None:
         line_sigma = line_noise(resid[0], line[resid[1]], n_lines)   # (L,) m
         noise = line_sigma[line]                               # (M,) m per entry

@@ -191,6 +191,33 @@ def thin_kernel(s: np.ndarray, spacing: float) -> np.ndarray:
 
 
 @njit(cache=True)
+def arc_tables(s: np.ndarray, spacing_a: float, spacing_b: float):
+    """From sorted arc s (M,) m, in one pass: the ramp s + i 1e-9 (M,) m (line_windows.WindowEdges)
+    and thin_kernel(s, spacing) for two spacings (m; 0 or less: empty), (R_a,) and (R_b,) entries."""
+    m = s.shape[0]
+    ramp = np.empty(m)
+    out_a = np.empty(m if spacing_a > 0 else 0, dtype=np.int64)
+    out_b = np.empty(m if spacing_b > 0 else 0, dtype=np.int64)
+    na = nb = 0
+    prev_a = prev_b = 0.0
+    for i in range(m):
+        ramp[i] = s[i] + float(i) * 1e-9                        # as s + np.arange(m) * 1e-9
+        if spacing_a > 0:
+            b = math.floor(s[i] / spacing_a)
+            if i == 0 or b != prev_a:
+                out_a[na] = i
+                na += 1
+            prev_a = b
+        if spacing_b > 0:
+            b = math.floor(s[i] / spacing_b)
+            if i == 0 or b != prev_b:
+                out_b[nb] = i
+                nb += 1
+            prev_b = b
+    return ramp, out_a[:na], out_b[:nb]
+
+
+@njit(cache=True)
 def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, raised: np.ndarray, c: np.ndarray,
                     far: float) -> np.ndarray:
     """The entries of rows (all when empty) with both a raised-class and an other entry within +-far (m)

@@ -32,10 +32,11 @@ class WindowEdges:
     whole line. Results are cached per offset d.
     """
 
-    def __init__(self, s: np.ndarray, rows: np.ndarray | None = None):
+    def __init__(self, s: np.ndarray, rows: np.ndarray | None = None, ramp: np.ndarray | None = None):
         m = s.shape[0]
         self.s = s                                              # (M,) m, sorted arc length
-        self.ramp = s + np.arange(m) * 1e-9                     # (M,) m, strictly increasing
+        # (M,) m, strictly increasing (ramp: given, from kernels.arc_tables)
+        self.ramp = s + np.arange(m) * 1e-9 if ramp is None else ramp
         self.q = s if rows is None else s[rows]                 # (R,) m, the entries' arc lengths
         self._all: dict[float, np.ndarray] = {}                 # d -> (R,) int64 entries
 
@@ -84,8 +85,12 @@ def thin_rows(s: np.ndarray, spacing: float) -> np.ndarray | None:
     (spacing 0, or thinning would keep more than DENSE of them)."""
     if spacing <= 0 or s.shape[0] < 2:
         return None
-    rows = thin_kernel(s, spacing)                              # one pass over s (kernels.py)
-    return None if rows.size / s.shape[0] > DENSE else rows
+    return thinned(thin_kernel(s, spacing), s.shape[0])        # one pass over s (kernels.py)
+
+
+def thinned(rows: np.ndarray, m: int) -> np.ndarray | None:
+    """thin_rows' answer from thin_kernel's rows (R,) of m entries: None when they keep more than DENSE."""
+    return None if rows.size / m > DENSE else rows
 
 
 class SideWindows(NamedTuple):
