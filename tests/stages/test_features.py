@@ -317,3 +317,18 @@ def test_sorted_median_is_np_median():
     for n in (1, 2, 3, 4, 7, 64):
         v = np.round(rng.uniform(0, 0.05, n), 3)            # ties
         assert sorted_median(v) == float(np.median(v)) and type(sorted_median(v)) is float
+
+
+def test_line_noise_kernel_matches_numpy():
+    # The compiled histogram median (road_line.line_noise) is line_noise_numpy's, to the bit:
+    # NaN residuals, empty lines (an odd and an even number of others), residuals past the last bin.
+    from curbnet.stages.features.road_line import line_noise, line_noise_numpy
+    rng = np.random.default_rng(16)
+    for n_lines, empty in ((12, [3, 7]), (9, [0]), (4, [0, 1, 2, 3]), (5, [])):
+        line = rng.integers(0, n_lines, 800)
+        line = line[~np.isin(line, empty)]
+        resid = rng.gamma(2.0, 0.01, line.size)
+        resid[::17] = np.nan
+        resid[::29] = 0.3
+        got, want = line_noise(resid, line, n_lines), line_noise_numpy(resid, line, n_lines)
+        assert np.array_equal(got, want)

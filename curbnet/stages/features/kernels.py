@@ -218,6 +218,42 @@ def arc_tables(s: np.ndarray, spacing_a: float, spacing_b: float):
 
 
 @njit(cache=True)
+def line_noise_kernel(resid: np.ndarray, line: np.ndarray, n_lines: int, bin_m: float, n_bins: int) -> np.ndarray:
+    """road_line.line_noise: per line the histogram median of its finite residuals resid (Q,) m
+    (bins of bin_m, the last open), the first bin where the running count reaches (n + 1) // 2,
+    at its centre; lines without any take the median of the others' (the mean of the middle two
+    for an even count, as np.median), 0 if none has any. Returns (n_lines,) m."""
+    hist = np.zeros((n_lines, n_bins), dtype=np.int64)
+    for k in range(resid.shape[0]):
+        if np.isfinite(resid[k]):
+            hist[line[k], min(np.int64(resid[k] / bin_m), n_bins - 1)] += 1
+    med = np.empty(n_lines)
+    have = np.zeros(n_lines, dtype=np.bool_)
+    n_have = 0
+    for i in range(n_lines):
+        total = 0
+        for b in range(n_bins):
+            total += hist[i, b]
+        have[i] = total > 0
+        n_have += have[i]
+        need, run, b = (total + 1) // 2, 0, 0
+        for b in range(n_bins):                                 # np.argmax: 0 when no bin reaches it
+            run += hist[i, b]
+            if run >= need:
+                break
+        med[i] = (b + 0.5) * bin_m
+    if n_have < n_lines:
+        fallback = 0.0
+        if n_have > 0:
+            v = np.sort(med[have])
+            fallback = v[n_have // 2] if n_have % 2 else (v[n_have // 2 - 1] + v[n_have // 2]) / 2
+        for i in range(n_lines):
+            if not have[i]:
+                med[i] = fallback
+    return med
+
+
+@njit(cache=True)
 def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, raised: np.ndarray, c: np.ndarray,
                     far: float) -> np.ndarray:
     """The entries of rows (all when empty) with both a raised-class and an other entry within +-far (m)

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from .kernels import line_noise_kernel
 from .line_windows import SideWindows, prefix_sums, window_sum
 
 if TYPE_CHECKING:
@@ -92,7 +93,15 @@ def line_noise(resid: np.ndarray, line: np.ndarray, n_lines: int) -> np.ndarray:
 
     A histogram median (NOISE_BIN_M bins): one bincount over all lines instead of a sort per
     line. Lines without any finite residual get the median over all lines (0 if none has any).
+    One compiled pass (kernels.line_noise_kernel: its eight NumPy calls cost ~0.3 ms a frame);
+    `line_noise_numpy` is its reference.
     """
+    return line_noise_kernel(np.ascontiguousarray(resid, dtype=np.float64), np.ascontiguousarray(line, dtype=np.int64),
+                             int(n_lines), NOISE_BIN_M, NOISE_BINS)
+
+
+def line_noise_numpy(resid: np.ndarray, line: np.ndarray, n_lines: int) -> np.ndarray:
+    """`line_noise` in NumPy."""
     ok = np.isfinite(resid)
     q = np.minimum((resid[ok] / NOISE_BIN_M).astype(np.int64), NOISE_BINS - 1)
     hist = np.bincount(line[ok] * NOISE_BINS + q, minlength=n_lines * NOISE_BINS).reshape(n_lines, NOISE_BINS)
