@@ -310,9 +310,6 @@ def test_line_entries_order_cells_as_flatnonzero():
     cell, line, other, p = K.line_entries(sub, xyz, False)
     assert np.array_equal(cell, row_of * 40 + col_of) and np.array_equal(line, col_of) and np.array_equal(other, row_of)
     assert np.array_equal(p.T, flat[row_of * 40 + col_of].astype(np.float64))
-    # The same column entries reordered from the ring entries (kernels.column_entries).
-    for got, want in zip(K.column_entries(*K.line_entries(sub, xyz, True), 40), (cell, line, other, p)):
-        assert np.array_equal(got, want)
 
 
 @pytest.mark.parametrize("gap, face", [(0.2, 0.2), (0.0, 0.0), (0.05, 0.5)])

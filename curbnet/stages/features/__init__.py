@@ -18,7 +18,7 @@ from .agreement import line_agreement
 from .config import FeatureConfig
 from .curb_foot import spread_cells
 from .height_step import LineCrossings, line_candidates
-from .kernels import column_entries, line_entries
+from .kernels import line_entries
 from .ring_continuity import sorted_search, step_jumps, vertical_continuity
 from ..roi import road_rows
 
@@ -86,9 +86,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                            None if scale is None else scale[idx], None, None if up is None else up[idx])
     parts = [(ring, idx, ring_of[ring.foot])]                   # (crossings, entry -> sub cell, line of each crossing)
     if cfg.across_rings and h >= 3:
-        # Column by column: (M,) cells, columns, rows and (3, M) m points (line_entries(sub, sub_xyz,
-        # False), reordered from the rings' entries).
-        cell, col_of, row_of, col_p = column_entries(idx, ring_of, ring_col, ring_p, w)
+        # Column by column: (M,) cells, columns, rows and (3, M) m points.
+        cell, col_of, row_of, col_p = line_entries(sub, sub_xyz, False)
         # Columns read the noise of their points' rings: a column holds too few points to measure its own.
         col = line_candidates(col_p.T, col_of, col_of, w, False, cfg,
                               None if scale is None else scale[cell], ring.noise[row_of],

@@ -476,33 +476,6 @@ def line_entries(sub: np.ndarray, xyz: np.ndarray, by_rows: bool):
 
 
 @njit(cache=True)
-def column_entries(cell: np.ndarray, row: np.ndarray, col: np.ndarray, p: np.ndarray, w: int):
-    """line_entries(sub, xyz, False) from line_entries(sub, xyz, True)'s output (cell, row, col (M,)
-    int64, p (3, M) m), by a counting sort on the column: the ring entries come in row order, so
-    each column's come out in row order too. One pass over the M entries instead of one down each
-    column of the (h, W) image (a cache line per cell: 0.5 ms a Pandar64 frame).
-    Returns cell, column, row (M,) int64 and p (3, M) float64, column by column.
-    """
-    m = cell.shape[0]
-    start = np.zeros(w + 1, dtype=np.int64)                     # (W+1,) first slot of each column
-    for k in range(m):
-        start[col[k] + 1] += 1
-    for c in range(w):
-        start[c + 1] += start[c]
-    out_cell = np.empty(m, dtype=np.int64)
-    out_col = np.empty(m, dtype=np.int64)
-    out_row = np.empty(m, dtype=np.int64)
-    out_p = np.empty((3, m))
-    for k in range(m):
-        c = col[k]
-        n = start[c]
-        start[c] = n + 1
-        out_cell[n], out_col[n], out_row[n] = cell[k], c, row[k]
-        out_p[0, n], out_p[1, n], out_p[2, n] = p[0, k], p[1, k], p[2, k]
-    return out_cell, out_col, out_row, out_p
-
-
-@njit(cache=True)
 def spread_candidates(fr: np.ndarray, fc: np.ndarray, on_road: np.ndarray, marked: np.ndarray, rows: int,
                       cols: int) -> np.ndarray:
     """(C,) int64 flat cells, ascending, within +-rows rings and +-cols columns (azimuth wrapping) of
