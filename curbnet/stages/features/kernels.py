@@ -203,18 +203,20 @@ def arc_tables(s: np.ndarray, spacing_a: float, spacing_b: float):
     for i in range(m):
         ramp[i] = s[i] + float(i) * 1e-9                        # as s + np.arange(m) * 1e-9
         if spacing_a > 0:
-            b = math.floor(s[i] / spacing_a)
-            if i == 0 or b != prev_a:
-                out_a[na] = i
-                na += 1
-            prev_a = b
+            na, prev_a = _thin_step(s[i], spacing_a, i, prev_a, out_a, na)
         if spacing_b > 0:
-            b = math.floor(s[i] / spacing_b)
-            if i == 0 or b != prev_b:
-                out_b[nb] = i
-                nb += 1
-            prev_b = b
+            nb, prev_b = _thin_step(s[i], spacing_b, i, prev_b, out_b, nb)
     return ramp, out_a[:na], out_b[:nb]
+
+
+@njit(inline="always")
+def _thin_step(si: float, spacing: float, i: int, prev: float, out: np.ndarray, n: int) -> tuple[int, float]:
+    """thin_kernel's step at entry i: kept (out[n] = i) when its bin floor(s_i / spacing) is new."""
+    b = math.floor(si / spacing)
+    if i == 0 or b != prev:
+        out[n] = i
+        n += 1
+    return n, b
 
 
 @njit(cache=True)
