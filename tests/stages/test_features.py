@@ -268,7 +268,7 @@ def test_classes_must_agree_with_the_step(monkeypatch):
     assert not line_candidates(p, zero, zero, 1856, False, cfg, raised=np.zeros(y.size, bool)).peak.size
     assert not line_candidates(p, zero, zero, 1856, False, cfg, raised=np.ones(y.size, bool)).peak.size
     # The work is bounded to the class edges; computing every entry finds the same crossings.
-    everywhere = lambda edges, c_raised, far, rows: np.arange(edges.s.size) if rows is None else rows   # noqa: E731
+    everywhere = lambda edges, raised, c, far, rows: np.arange(edges.s.size) if rows is None else rows   # noqa: E731
     bounded = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0)
     monkeypatch.setattr(height_step, "class_edges", everywhere)
     whole = line_candidates(p, zero, zero, 1856, False, cfg, raised=y >= 5.0)
@@ -309,3 +309,26 @@ def test_spread_cells_marks_on_road_cells_near_marked_ones_only():
     m0 = np.zeros((h, w), bool)
     m0[2, 0] = True
     assert spread_cells(xyz, on, m0, m0, FeatureConfig(spread_m=0.16))[2, w - 1]
+
+
+def test_sorted_median_is_np_median():
+    from curbnet.stages.features.road_line import sorted_median
+    rng = np.random.default_rng(15)
+    for n in (1, 2, 3, 4, 7, 64):
+        v = np.round(rng.uniform(0, 0.05, n), 3)            # ties
+        assert sorted_median(v) == float(np.median(v)) and type(sorted_median(v)) is float
+
+
+def test_line_noise_kernel_matches_numpy():
+    # The compiled histogram median (road_line.line_noise) is line_noise_numpy's, to the bit:
+    # NaN residuals, empty lines (an odd and an even number of others), residuals past the last bin.
+    from curbnet.stages.features.road_line import line_noise, line_noise_numpy
+    rng = np.random.default_rng(16)
+    for n_lines, empty in ((12, [3, 7]), (9, [0]), (4, [0, 1, 2, 3]), (5, [])):
+        line = rng.integers(0, n_lines, 800)
+        line = line[~np.isin(line, empty)]
+        resid = rng.gamma(2.0, 0.01, line.size)
+        resid[::17] = np.nan
+        resid[::29] = 0.3
+        got, want = line_noise(resid, line, n_lines), line_noise_numpy(resid, line, n_lines)
+        assert np.array_equal(got, want)

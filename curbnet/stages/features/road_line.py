@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from .kernels import line_noise_kernel
 from .line_windows import SideWindows, prefix_sums, window_sum
 
 if TYPE_CHECKING:
@@ -92,7 +93,15 @@ def line_noise(resid: np.ndarray, line: np.ndarray, n_lines: int) -> np.ndarray:
 
     A histogram median (NOISE_BIN_M bins): one bincount over all lines instead of a sort per
     line. Lines without any finite residual get the median over all lines (0 if none has any).
+    One compiled pass (kernels.line_noise_kernel: its eight NumPy calls cost ~0.3 ms a frame);
+    `line_noise_numpy` is its reference.
     """
+    return line_noise_kernel(np.ascontiguousarray(resid, dtype=np.float64), np.ascontiguousarray(line, dtype=np.int64),
+                             int(n_lines), NOISE_BIN_M, NOISE_BINS)
+
+
+def line_noise_numpy(resid: np.ndarray, line: np.ndarray, n_lines: int) -> np.ndarray:
+    """`line_noise` in NumPy."""
     ok = np.isfinite(resid)
     q = np.minimum((resid[ok] / NOISE_BIN_M).astype(np.int64), NOISE_BINS - 1)
     hist = np.bincount(line[ok] * NOISE_BINS + q, minlength=n_lines * NOISE_BINS).reshape(n_lines, NOISE_BINS)
@@ -100,8 +109,16 @@ def line_noise(resid: np.ndarray, line: np.ndarray, n_lines: int) -> np.ndarray:
     total = cum[:, -1]
     med = (np.argmax(cum >= (total[:, None] + 1) // 2, axis=1) + 0.5) * NOISE_BIN_M
     have = total > 0
-    fallback = float(np.median(med[have])) if have.any() else 0.0
+    fallback = sorted_median(med[have]) if have.any() else 0.0
     return np.where(have, med, fallback)
+
+
+def sorted_median(v: np.ndarray) -> float:
+    """np.median of finite (n,) v, n >= 1, by a sort: the middle element, or the mean of the two
+    middle ones as np.median takes it ((a + b) / 2); np.median's checks cost 0.1-0.3 ms a call."""
+    s = np.sort(v)
+    n = s.shape[0]
+    return float(s[n // 2]) if n % 2 else float((s[n // 2 - 1] + s[n // 2]) / 2)
 
 
 class RoadLineStep(NamedTuple):
