@@ -415,14 +415,14 @@ def makespan(seconds: Sequence[float], workers: int) -> float:
 
 
 def bench(root: Path, sequences: int = 4, frames: int = 20, workers: int = 2, labels: str = "gt", repeats: int = 1) -> dict:
-    """`curbnet detect` over `sequences` simulated streets (made once under root/seqs), serially and
+    """`curbnet detect` over `sequences` simulated streets (made once under root/seqs_<frames>f), serially and
     with `--workers N`, back to back `repeats` times, each a fresh command as a user runs it (imports,
     pool start and map.png included); prints and returns wall and CPU times and the speed-ups."""
     import shutil
     import statistics
     from . import sim
     scen = ("straight", "curve", "intersection", "parked-cars", "s-curve", "driveways")
-    data = Path(root) / "seqs"
+    data = Path(root) / f"seqs_{frames}f"   # per length: a kept 20-frame set must not stand in for --frames 80
     for i in range(sequences):
         d = data / f"{scen[i % len(scen)]}_{i}"
         if not (d / "poses.json").is_file():
