@@ -414,7 +414,7 @@ def makespan(seconds: Sequence[float], workers: int) -> float:
     return max(free)
 
 
-def bench(root: Path, sequences: int = 4, frames: int = 20, workers: int = 2, labels: str = "gt", repeats: int = 1) -> dict:
+def bench(root: Path, sequences: int = 4, frames: int = 80, workers: int = 2, labels: str = "gt", repeats: int = 1) -> dict:
     """`curbnet detect` over `sequences` simulated streets (made once under root/seqs_<frames>f), serially and
     with `--workers N`, back to back `repeats` times, each a fresh command as a user runs it (imports,
     pool start and map.png included); prints and returns wall and CPU times and the speed-ups."""
@@ -470,7 +470,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bench", action="store_true", required=True)
     p.add_argument("--root", type=Path, default=Path("runs/fleet_bench"), help="scratch folder (sequences are kept for re-runs)")
     p.add_argument("--sequences", type=int, default=4)
-    p.add_argument("--frames", type=int, default=20)
+    p.add_argument("--frames", type=int, default=80,
+                   help="frames per sequence (80: a PandaSet sequence; at 20 the run's start-up, paid once, dominates)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--labels", choices=("gt", "model"), default="gt")
     p.add_argument("--repeats", type=int, default=3)
