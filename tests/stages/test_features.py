@@ -311,14 +311,6 @@ def test_spread_cells_marks_on_road_cells_near_marked_ones_only():
     assert spread_cells(xyz, on, m0, m0, FeatureConfig(spread_m=0.16))[2, w - 1]
 
 
-def test_sorted_median_is_np_median():
-    from curbnet.stages.features.road_line import sorted_median
-    rng = np.random.default_rng(15)
-    for n in (1, 2, 3, 4, 7, 64):
-        v = np.round(rng.uniform(0, 0.05, n), 3)            # ties
-        assert sorted_median(v) == float(np.median(v)) and type(sorted_median(v)) is float
-
-
 def test_line_noise_kernel_matches_numpy():
     # The compiled histogram median (road_line.line_noise) is line_noise_numpy's, to the bit:
     # NaN residuals, empty lines (an odd and an even number of others), residuals past the last bin.

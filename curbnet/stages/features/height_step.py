@@ -29,7 +29,7 @@ import numpy as np
 from .curb_foot import RoadLines, find_feet, foot_points
 from .kernels import (arc_tables, before_resid_rows, class_edge_rows, line_sums_kernel, road_line_rows, side_fits,
                       step_limit_rows)
-from .line_windows import DENSE, SideWindows, WindowEdges, column_sum, thin_rows, thinned, window_rows
+from .line_windows import DENSE, SideWindows, WindowEdges, column_sum, thinned, window_rows
 from .ring_continuity import line_arc
 from .road_line import RoadLineStep, line_noise
 
@@ -101,11 +101,10 @@ def road_line_windows(edges: WindowEdges, c: np.ndarray, bad: np.ndarray | None,
 
 
 def sampled_resid(edges: WindowEdges, s: np.ndarray, c: np.ndarray, cfg: FeatureConfig,
-                  rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The before windows' fit residual std (m) at entries every NOISE_SPACING_M of arc with both
-    windows filled, and those entries: (Q,) each. rows: thin_rows(s, NOISE_SPACING_M) when the
-    caller has it (None: computed here, or all entries)."""
-    rows = thin_rows(s, NOISE_SPACING_M) if rows is None else rows
+                  rows: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The before windows' fit residual std (m) at the entries `rows` (the first of each
+    NOISE_SPACING_M of arc, from kernels.arc_tables; None: all) with both windows filled, and
+    those entries: (Q,) each."""
     rows = np.arange(s.shape[0]) if rows is None else rows
     resid, enough = before_resid_rows(edges.ramp, s[rows], c, float(cfg.side_near), float(cfg.side_far),
                                       int(cfg.min_side_points), float(cfg.road_slope_max))
@@ -171,8 +170,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         return none
     same, pair_ok, s = line_arc(p, line, col, width, ring, cfg)
     bounded = raised is not None and cfg.raised_share > 0
-    # One pass over s: the window ramp, the rings' evaluation rows (thin_rows at eval_spacing_m) and,
-    # with classes, the noise sample's rows (thin_rows at NOISE_SPACING_M, sampled_resid).
+    # One pass over s: the window ramp, the rings' evaluation rows (one per eval_spacing_m of arc)
+    # and, with classes, the noise sample's rows (one per NOISE_SPACING_M, sampled_resid).
     ramp, thin_eval, thin_noise = arc_tables(s, float(cfg.eval_spacing_m) if ring else 0.0,
                                              NOISE_SPACING_M if noise is None and bounded else 0.0)
     edges = WindowEdges(s, ramp=ramp)

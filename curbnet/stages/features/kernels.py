@@ -176,7 +176,7 @@ def line_sums_kernel(s: np.ndarray, same: np.ndarray, z: np.ndarray, ay: np.ndar
 
 @njit(cache=True)
 def thin_kernel(s: np.ndarray, spacing: float) -> np.ndarray:
-    """(R,) entries, the first of each spacing-metre bin floor(s / spacing) of sorted s (line_windows.thin_rows)."""
+    """(R,) entries, the first of each spacing-metre bin floor(s / spacing) of sorted s (arc_tables' reference)."""
     m = s.shape[0]
     out = np.empty(m, dtype=np.int64)
     n = 0

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .kernels import thin_kernel, window_edges
+from .kernels import window_edges
 
 if TYPE_CHECKING:
     from .config import FeatureConfig
@@ -80,16 +80,10 @@ def window_rows(s: np.ndarray, ramp: np.ndarray, cfg: FeatureConfig) -> np.ndarr
     return None if ok.mean() > DENSE else np.flatnonzero(ok)
 
 
-def thin_rows(s: np.ndarray, spacing: float) -> np.ndarray | None:
-    """(R,) entries, the first of each spacing-metre bin of arc length s (sorted); None: all
-    (spacing 0, or thinning would keep more than DENSE of them)."""
-    if spacing <= 0 or s.shape[0] < 2:
-        return None
-    return thinned(thin_kernel(s, spacing), s.shape[0])        # one pass over s (kernels.py)
-
-
 def thinned(rows: np.ndarray, m: int) -> np.ndarray | None:
-    """thin_rows' answer from thin_kernel's rows (R,) of m entries: None when they keep more than DENSE."""
+    """The entries to evaluate from a thinning's rows (R,) of m entries (kernels.arc_tables: the
+    first of each spacing-metre bin of sorted arc length): None, all of them, when the thinning
+    would keep more than DENSE."""
     return None if rows.size / m > DENSE else rows
 
 

@@ -109,16 +109,8 @@ def line_noise_numpy(resid: np.ndarray, line: np.ndarray, n_lines: int) -> np.nd
     total = cum[:, -1]
     med = (np.argmax(cum >= (total[:, None] + 1) // 2, axis=1) + 0.5) * NOISE_BIN_M
     have = total > 0
-    fallback = sorted_median(med[have]) if have.any() else 0.0
+    fallback = float(np.median(med[have])) if have.any() else 0.0
     return np.where(have, med, fallback)
-
-
-def sorted_median(v: np.ndarray) -> float:
-    """np.median of finite (n,) v, n >= 1, by a sort: the middle element, or the mean of the two
-    middle ones as np.median takes it ((a + b) / 2); np.median's checks cost 0.1-0.3 ms a call."""
-    s = np.sort(v)
-    n = s.shape[0]
-    return float(s[n // 2]) if n % 2 else float((s[n // 2 - 1] + s[n // 2]) / 2)
 
 
 class RoadLineStep(NamedTuple):
