@@ -92,6 +92,16 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   foot_band_m: 0.1  # m, around a foot, road-level points this close (horizontally) are foot too
   spread_m: 0.25  # m, on-road cells of any ring or column this close (XY) to a kept crossing's marked cells are curb too: the top edge, the face seen by the next ring (curb_foot.spread_cells; 0: off; chosen on 002 frames 00-44)
   spread_dz: 0.3  # m, ...when also within this height of them
+  face_runs: true  # also find curb faces a ring runs along (face_runs.py: the lowest ring beside a near curb, behind parked cars often the only view of it)
+  face_step_m: 0.15  # m, a face run has no XY gap over this between neighbours along the ring
+  face_gap_m: 0.5  # m, the road and the face's first entry lie at most this far apart (XY; the ego's body hides some: chosen on 002 frame 48, validation, as 00-44 hold no face)
+  face_ref_m: 0.5  # m, the road's ground range is the median of the drivable entries this far before the face
+  face_lead_m: 0.2  # m, the climb starts at most this far from the last drivable entry
+  face_on_m: 0.01  # m, a face run stays at least this high above the road (h = (R - rho) tan(el))
+  face_tol_m: 0.02  # m, RMS distance of a run's XY points from their line (a priori: the range noise; 002 frames 00-44 hold no face run, so no face limit was chosen on data)
+  face_min_m: 0.5  # m, a face run is at least this long (arc)
+  face_max_m: 8.0  # m, a face run ends after this much arc
+  face_fit: false  # face runs feed the fits too (off: a short run beside the ego made a simulated curve's first-frame fit claim 20 m ahead from 1.5 m of support)
   score_gate: 0.0  # 1, with a curb score, cells below it are no candidates (0: no gate; the score is evidence, not a gate)
   score_min: 0.5  # 1, from this calibrated curb probability...
   score_confident: 0.9  # 1, ...to this one the lower limits of the tests (height step, height std, smoothness) scale...

@@ -215,7 +215,7 @@ class CurbDetector:
         # the class-agreement test is off (None): the ground model's road ends at the first step,
         # so its split has no class edge to agree with (measured: no curb left on a simulated curve).
         raised = class_mask(labels, (GROUND, SIDEWALK)) if from_labels and cfg.features.raised_share > 0 else None
-        feat = curb_features(scan.xyz, on_road, cfg.features, curb_score, raised)
+        feat = curb_features(scan.xyz, on_road, cfg.features, curb_score, raised, drivable)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():
             log.info("%s: no curb candidates", scan.name)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+from numba import njit
 
 STEP_M = 0.25   # centreline sample spacing
 CELL_M = 0.5    # (s, d) lookup grid cell
@@ -49,7 +49,7 @@ class Centreline:
         ny = int(np.ceil((hi[1] - lo[1]) / CELL_M)) + 1
         gx, gy = np.meshgrid(lo[0] + CELL_M * np.arange(nx), lo[1] + CELL_M * np.arange(ny))
         pts = np.stack([gx.ravel(), gy.ravel()], axis=-1)  # (GY*GX, 2) metres, world
-        _, idx = cKDTree(self.xy).query(pts, workers=1)
+        idx = nearest_vertex(pts, np.ascontiguousarray(self.xy, dtype=np.float64))   # (GY*GX,) int64
         rel = pts - self.xy[idx]
         th = self.heading[idx]
         s = self.s[idx] + rel[:, 0] * np.cos(th) + rel[:, 1] * np.sin(th)
@@ -76,6 +76,42 @@ class Centreline:
             bot = ch.take(k + gx_n) * (1 - ax) + ch.take(k + gx_n + 1) * ax
             out.append(top + (bot - top) * ay)
         return out[0], out[1]
+
+
+@njit(cache=True)
+def nearest_vertex(pts: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(P,) int64 index of the vertex of xy (N, 2) nearest to each of pts (P, 2), metres.
+
+    Exact (squared Euclidean distances, as scipy's cKDTree, which it replaced: the same indices on
+    the grids of 8 scenarios x 3 seeds, and in tests/sim/test_road.py), and ~3x faster on these grids: most cells lie far
+    from the road, where a KD-tree visits many near-equidistant vertices. Consecutive vertices lie at
+    most `gap` apart, so a vertex k steps from one at distance d is at least d - k gap away: the
+    search walks both ways from the previous point's answer (neighbouring cells share it) and skips
+    the vertices that cannot be nearer.
+    """
+    n = xy.shape[0]
+    gap = 0.0
+    for i in range(1, n):
+        gap = max(gap, np.hypot(xy[i, 0] - xy[i - 1, 0], xy[i, 1] - xy[i - 1, 1]))
+    gap = gap * (1.0 + 1e-9) + 1e-12          # rounding: skip a vertex only when surely farther
+    out = np.empty(pts.shape[0], dtype=np.int64)
+    best = 0
+    for q in range(pts.shape[0]):
+        qx, qy = pts[q, 0], pts[q, 1]
+        b2 = (qx - xy[best, 0]) ** 2 + (qy - xy[best, 1]) ** 2
+        b = np.sqrt(b2)
+        start = best
+        for way in (1, -1):
+            i = start + way
+            while 0 <= i < n:
+                d2 = (qx - xy[i, 0]) ** 2 + (qy - xy[i, 1]) ** 2
+                if d2 < b2:
+                    b2, best, b = d2, i, np.sqrt(d2)
+                    i += way
+                else:
+                    i += way * (int((np.sqrt(d2) - b) / gap) + 1)
+        out[q] = best
+    return out
 
 
 def build_centreline(pieces: list[tuple[float, float]], heading0: float = 0.0) -> Centreline:

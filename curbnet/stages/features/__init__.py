@@ -17,6 +17,7 @@ import numpy as np
 from .agreement import line_agreement
 from .config import FeatureConfig
 from .curb_foot import spread_cells
+from .face_runs import face_runs
 from .height_step import LineCrossings, line_candidates
 from .kernels import line_entries
 from .ring_continuity import sorted_search, step_jumps, vertical_continuity
@@ -50,7 +51,8 @@ def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
 
 
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
-                  score: np.ndarray | None = None, raised: np.ndarray | None = None) -> CurbFeatures:
+                  score: np.ndarray | None = None, raised: np.ndarray | None = None,
+                  drivable: np.ndarray | None = None) -> CurbFeatures:
     """Curb candidate cells, their feet (the curb's bottom edge, the points the fits use) and crossings.
 
     Parameters
@@ -61,6 +63,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         lower limits (`limit_scale`) and, with score_gate > 0, gates the candidates
     raised : optional (H, W) bool, cells whose class may be a curb's raised side (used with
         raised_share > 0)
+    drivable : optional (H, W) bool, the split's drivable cells (a curb's low side); with it and
+        `raised` (and features.face_runs) the faces a ring runs along are curb too (`face_runs`)
 
     Returns
     -------
@@ -103,15 +107,39 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     fit = np.concatenate([c.fit for c, _, _ in parts])                               # (K,) bool
     from_ring = np.arange(cells.size) < ring.entries.size                            # (K,) bool
     rising = np.concatenate([c.rising for c, _, _ in parts])                         # (P,) bool
+    face_cells = np.zeros(0, dtype=np.int64)                                        # (F,) sub cells on face runs
+    if drivable is not None and cfg.face_runs:
+        # Faces a ring runs along (each a line by itself: no agreement needed). With face_fit each run
+        # is one crossing whose cells are all fitted (its XY is the face), rising away from the ego
+        # (the ray stopped on it); else its cells are curb only, and the fits' inputs (feet, crossing
+        # weights) are those without face runs, bit for bit.
+        runs = face_runs(ring_p, ring_of, drivable[rows].reshape(-1)[idx], None if up is None else up[idx], cfg)  # (R, 2)
+        if runs.shape[0]:
+            length = runs[:, 1] - runs[:, 0]                                         # (R,) entries
+            run_entry = np.concatenate([np.arange(a, b) for a, b in runs])           # (sum,) ring entries
+            face_cells = idx[run_entry]
+            if cfg.face_fit:
+                run_xy = (np.add.reduceat(ring_p[:2, run_entry].T, np.cumsum(length) - length)
+                          / length[:, None])                                         # (R, 2) m, each run's centre
+                of = np.concatenate([of, keep.size + np.repeat(np.arange(runs.shape[0]), length)])
+                cells = np.concatenate([cells, face_cells])
+                ones = np.ones(run_entry.size, dtype=bool)
+                fit, from_ring = np.concatenate([fit, ones]), np.concatenate([from_ring, ones])
+                xy = np.concatenate([xy, run_xy])
+                keep = np.concatenate([keep, np.ones(runs.shape[0], dtype=bool)])
+                rising = np.concatenate([rising, np.ones(runs.shape[0], dtype=bool)])
+                face_cells = face_cells[:0]
     if score is not None and cfg.score_gate > 0:   # the score is evidence: no gate unless asked for
         gate = np.asarray(score)[rows].reshape(-1) >= cfg.score_gate                 # (h*W,) bool
         ok = keep[of] & gate[cells]
+        face_cells = face_cells[gate[face_cells]]
     else:
         ok = keep[of]
     img = np.zeros(sub.size, dtype=bool)
     low = np.zeros(sub.size, dtype=bool)
     low_ring = np.zeros(sub.size, dtype=bool)
     img[cells[ok]] = True
+    img[face_cells] = True
     low[cells[ok & fit]] = True
     img = spread_cells(sub_xyz, sub, img.reshape(h, w), low.reshape(h, w), cfg).reshape(-1)   # the strip along the feet
     low_ring[cells[ok & fit & from_ring]] = True

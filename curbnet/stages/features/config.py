@@ -57,6 +57,17 @@ class FeatureConfig:
     foot_band_m: float = 0.1         # m, around a foot, road-level points this close (horizontally) are foot too
     spread_m: float = 0.25           # m, on-road cells of any line this close (XY) to a kept crossing's marked
     spread_dz: float = 0.3           # cells, and within this height of them, are curb too (curb_foot.spread_cells; 0: off)
+    face_runs: bool = True           # also find curb faces a ring runs along (face_runs.py: the lowest ring beside a near curb)
+    face_step_m: float = 0.15        # m, a face run has no XY gap over this between neighbours along the ring
+    face_gap_m: float = 0.5          # m, the road and the face's first entry lie at most this far apart (XY; the ego's body hides some: 002 frame 48, validation)
+    face_ref_m: float = 0.5          # m, the road's ground range is the median of the drivable entries this far before the face
+    face_lead_m: float = 0.2         # m, the climb starts at most this far from the last drivable entry
+    face_on_m: float = 0.01          # m, a face run stays at least this high above the road (h = (R - rho) tan(el))
+    face_tol_m: float = 0.02         # m, RMS distance of a run's XY points from their line (range noise; a priori, Pandar64 range accuracy; 002 frames 00-44 hold no face run, so no face limit was chosen on data)
+    face_min_m: float = 0.5          # m, a face run is at least this long (arc)
+    face_max_m: float = 8.0          # m, a face run ends after this much arc
+    face_fit: bool = False           # face runs feed the fits too (off: a short run beside the ego made the fit of a
+                                     # simulated curve's first frame claim 20 m ahead from 1.5 m of support: 0.75 m off)
     score_gate: float = 0.0          # 1, with a curb score, cells below it are no candidates (0: no gate;
                                      # the score is evidence: a scan unlike the training data scores low)
     score_min: float = 0.5           # 1, from this curb probability to score_confident the lower limits
@@ -80,5 +91,8 @@ class FeatureConfig:
                 f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
         require(0 <= self.raised_share <= 1 and 0 <= self.side_cover <= 1, "features",
                 "0 <= raised_share <= 1 and 0 <= side_cover <= 1")
+        require(self.face_step_m > 0 and self.face_gap_m > 0 and self.face_tol_m > 0 and self.face_max_m > 0 and self.face_on_m >= 0
+                and self.face_ref_m > 0 and self.face_lead_m >= 0 and self.face_min_m >= 0, "features",
+                "face_step_m, face_gap_m, face_tol_m, face_max_m, face_ref_m > 0 m; face_on_m, face_lead_m, face_min_m >= 0")
         require(0 <= self.face_fraction < 1 and self.foot_tol > 0 and self.road_slope_max >= 0 and self.step_t >= 0,
                 "features", "0 <= face_fraction < 1, foot_tol > 0 m, road_slope_max >= 0, step_t >= 0")

@@ -1,0 +1,109 @@
+"""Face runs: the lowest ring beside a near curb runs along its face instead of crossing it."""
+import numpy as np
+import pytest
+
+from curbnet.stages.features import FeatureConfig, curb_features
+from curbnet.stages.features import face_runs as _face_runs
+
+MOUNT = 2.0                      # m, sensor above the road
+TAN = np.tan(np.deg2rad(25.0))   # the ring's depression: it meets the road at R = MOUNT / TAN = 4.29 m
+
+
+def face_runs(p, road, raised, cfg):
+    """The runs of one ring of (N, 3) points."""
+    return _face_runs(p.T, np.zeros(p.shape[0], dtype=np.int64), road, raised, cfg)
+
+
+def ring(face_y=-4.15, face_h=0.14, noise=0.003, seed=0, wobble=0.0, az_hi=-30.0):
+    """(N, 3) m points of one ring (azimuth -150..-30 deg, 0.19 deg apart) over a road at z = -MOUNT,
+    with a vertical curb face at y = face_y (its top face_h above the road, flat beyond; wobble m:
+    the face waves in and out by this much, 1 m apart), and (N,) bool: on the face."""
+    az = np.deg2rad(np.arange(-150.0, az_hi, 0.194))
+    dx, dy = np.cos(az), np.sin(az)                        # horizontal unit directions
+    rho = np.full(az.size, MOUNT / TAN)                    # ground range on the road
+    d_face = face_y / dy                                   # horizontal distance to the face plane (dy < 0)
+    hit = (d_face > 0) & (d_face < rho) & ((rho - d_face) * TAN <= face_h)
+    rho = np.where(hit, d_face + wobble * np.sin(2 * np.pi * d_face * dx), rho)
+    top = (d_face > 0) & (d_face < MOUNT / TAN) & ~hit      # over the face: lands on the raised top
+    rho = np.where(top, (MOUNT - face_h) / TAN, rho)
+    rho = rho + np.random.default_rng(seed).normal(0.0, noise, rho.size)
+    p = np.stack([rho * dx, rho * dy, -rho * TAN], axis=1)
+    return p, hit
+
+
+def test_a_ring_running_along_a_low_face_gives_one_run_over_it():
+    p, face = ring()
+    assert face.sum() > 100 and (MOUNT / TAN - 4.15) * TAN >= 0.05   # a 6.5 cm climb over ~1 m and down
+    runs = face_runs(p, ~face, face, FeatureConfig())
+    assert runs.shape == (1, 2)
+    got = np.zeros(p.shape[0], dtype=bool)
+    got[runs[0, 0]:runs[0, 1]] = True
+    # The run is the face, but for the few entries at its feet that stand under 1 cm.
+    assert (got & ~face).sum() == 0 and (face & ~got).sum() <= 0.1 * face.sum()
+
+
+def test_a_run_onto_the_raised_top_ends_where_the_face_does():
+    # A 10 cm curb 4.0 m out: near broadside the rays clear it and land on its flat top; the ring
+    # ends there (azimuth -90 deg), so the run climbs the face and stays up on the top.
+    p, face = ring(face_y=-4.0, face_h=0.10, az_hi=-90.0)
+    top = np.isclose(np.hypot(p[:, 0], p[:, 1]), (MOUNT - 0.10) / TAN, atol=0.02) & ~face
+    assert face.sum() > 20 and top.sum() > 20
+    runs = face_runs(p, ~(face | top), face | top, FeatureConfig())
+    assert runs.shape == (1, 2)
+    got = np.zeros(p.shape[0], dtype=bool)
+    got[runs[0, 0]:runs[0, 1]] = True
+    assert (got & top).sum() <= 2 and (got & face).sum() >= 0.8 * face.sum()
+
+
+def test_no_run_on_a_plain_road_a_face_too_low_or_labelled_road():
+    cfg = FeatureConfig()
+    p, face = ring(face_y=-6.0)                            # the ring crosses nothing
+    assert not face.any() and face_runs(p, ~face, face, cfg).shape[0] == 0
+    p, face = ring(face_y=-4.25)                           # climbs only 1.8 cm: under height_min
+    assert face.any() and face_runs(p, ~face, face, cfg).shape[0] == 0
+    p, face = ring()
+    no_class = np.zeros_like(face)                         # the face labelled road: no raised class in it
+    assert face_runs(p, ~face, no_class, cfg).shape[0] == 0
+    assert face_runs(p, ~face, no_class, FeatureConfig(raised_share=0.0)).shape[0] == 1   # no class test
+    assert face_runs(p, ~face, None, cfg).shape[0] == 0    # no classes at all (the label-free split): no runs
+    off = FeatureConfig(face_runs=False)
+    assert face_runs(p, ~face, face, off).shape[0] == 0
+
+
+def test_a_bent_run_is_not_a_face():
+    # A face waving 4 cm in and out is off any line by more than face_tol_m (2 cm), as a ramp's bend
+    # would be; with a looser tolerance the same run passes.
+    p, face = ring(wobble=0.04)
+    assert face_runs(p, ~face, face, FeatureConfig()).shape[0] == 0
+    assert face_runs(p, ~face, face, FeatureConfig(face_tol_m=0.05)).shape[0] >= 1
+
+
+@pytest.mark.parametrize("fit", [False, True])
+def test_curb_features_mark_face_runs_and_fit_them_when_asked(fit):
+    p, face = ring()
+    w = p.shape[0]
+    xyz = np.zeros((2, w, 3), dtype=np.float32)
+    xyz[1] = p                                              # row 1: the ring; row 0 empty
+    on = np.zeros((2, w), dtype=bool)
+    on[1] = True
+    drivable = on.copy()
+    drivable[1] = ~face
+    raised = np.zeros_like(on)
+    raised[1] = face
+    cfg = FeatureConfig(face_fit=fit, across_rings=False)
+    feat = curb_features(xyz, on, cfg, None, raised, drivable)
+    assert feat.curb[1][face].mean() >= 0.9
+    assert feat.foot[1][face].any() == fit
+    without = curb_features(xyz, on, cfg, None, raised, None)  # no split given: no face runs
+    assert not without.curb[1][face].any()
+
+
+def test_a_run_never_reaches_across_rings():
+    p, face = ring()
+    n = p.shape[0]
+    half = int(np.flatnonzero(face).mean())        # the face's middle: rings split there
+    line = (np.arange(n) >= half).astype(np.int64)
+    whole = _face_runs(p.T, np.zeros(n, dtype=np.int64), ~face, face, FeatureConfig())
+    split = _face_runs(p.T, line, ~face, face, FeatureConfig())
+    assert whole.shape[0] == 1
+    assert all(b <= half or a >= half for a, b in split)
