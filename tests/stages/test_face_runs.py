@@ -94,6 +94,11 @@ def test_curb_features_mark_face_runs_and_fit_them_when_asked(fit):
     feat = curb_features(xyz, on, cfg, None, raised, drivable)
     assert feat.curb[1][face].mean() >= 0.9
     assert feat.foot[1][face].any() == fit
+    # The strip along the face (spread_m, within SPREAD_COLS): the road next to it is curb too, the far road not.
+    from scipy.spatial import cKDTree
+    d, _ = cKDTree(p[face, :2]).query(p[~face, :2])
+    road_curb = feat.curb[1][~face]
+    assert road_curb[d <= 0.1].all() and not road_curb[d > 0.5].any()
     without = curb_features(xyz, on, cfg, None, raised, None)  # no split given: no face runs
     assert not without.curb[1][face].any()
 

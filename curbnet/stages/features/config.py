@@ -57,17 +57,19 @@ class FeatureConfig:
     foot_band_m: float = 0.1         # m, around a foot, road-level points this close (horizontally) are foot too
     spread_m: float = 0.25           # m, on-road cells of any line this close (XY) to a kept crossing's marked
     spread_dz: float = 0.3           # cells, and within this height of them, are curb too (curb_foot.spread_cells; 0: off)
-    face_runs: bool = True           # also find curb faces a ring runs along (face_runs.py: the lowest ring beside a near curb)
+    face_runs: bool = True           # also find curb faces a ring runs along (face_runs.py; needs classes)
     face_step_m: float = 0.15        # m, a face run has no XY gap over this between neighbours along the ring
-    face_gap_m: float = 0.5          # m, the road and the face's first entry lie at most this far apart (XY; the ego's body hides some: 002 frame 48, validation)
-    face_ref_m: float = 0.5          # m, the road's ground range is the median of the drivable entries this far before the face
+    face_gap_m: float = 0.5          # m, the road and the face's first entry lie at most this far apart (XY; the
+                                     # ego's body hides some: 002 frame 48, validation)
+    face_ref_m: float = 0.5          # m, the road's ground range: median of the drivable entries this far before
     face_lead_m: float = 0.2         # m, the climb starts at most this far from the last drivable entry
     face_on_m: float = 0.01          # m, a face run stays at least this high above the road (h = (R - rho) tan(el))
-    face_tol_m: float = 0.02         # m, RMS distance of a run's XY points from their line (range noise; a priori, Pandar64 range accuracy; 002 frames 00-44 hold no face run, so no face limit was chosen on data)
+    face_tol_m: float = 0.02         # m, RMS distance of a run's XY points from their line (a priori: range noise)
     face_min_m: float = 0.5          # m, a face run is at least this long (arc)
     face_max_m: float = 8.0          # m, a face run ends after this much arc
-    face_fit: bool = False           # face runs feed the fits too (off: a short run beside the ego made the fit of a
-                                     # simulated curve's first frame claim 20 m ahead from 1.5 m of support: 0.75 m off)
+    face_fit: bool = False           # face runs feed the fits too (off: issue 4's curve level fell to 96.8 % of fits
+                                     # within 0.15 m, parked-cars seed 2 0.94 -> 0.68; a run beside the ego makes a
+                                     # fit claim 20 m ahead from 1.5 m of support)
     score_gate: float = 0.0          # 1, with a curb score, cells below it are no candidates (0: no gate;
                                      # the score is evidence: a scan unlike the training data scores low)
     score_min: float = 0.5           # 1, from this curb probability to score_confident the lower limits
