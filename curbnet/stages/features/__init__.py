@@ -6,7 +6,9 @@ a curb beside the ego (which the rings run parallel to) is crossed. Each line go
 height-step test (`height_step`: the road-line step of `road_line` on metric windows, the
 paper's deviation and smoothness tests), whose peaks are *crossings* of a curb: their band, their
 foot (`curb_foot`, the points the fits use) and lower face. Crossings from rings and columns
-then need neighbours that agree on a line (`agreement`).
+then need neighbours that agree on a line (`agreement`). A ring that runs along a low curb's
+face instead of crossing it (the lowest ring beside a near curb) gives a face run (`face_runs`),
+a line by itself.
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ from .kernels import line_entries
 from .ring_continuity import sorted_search, step_jumps, vertical_continuity
 from ..roi import road_rows
 
-__all__ = ["CurbFeatures", "FeatureConfig", "LineCrossings", "curb_features", "line_agreement", "line_candidates",
+__all__ = ["CurbFeatures", "FeatureConfig", "LineCrossings", "curb_features", "face_runs", "line_agreement", "line_candidates",
            "sorted_search", "step_jumps", "vertical_continuity"]
 
 
