@@ -7,7 +7,7 @@ so the ring leaves its circle, runs along the face as a straight XY line and cli
 to the curb height at D), then drops back to the road. No height step lies along such a ring (it
 climbs centimetres per metre), and the rings above land beyond the curb, so neither the ring nor the
 column search sees it; behind parked cars it is often the only view of the curb at all (002
-frames 52-75: 89 % of their truth lies in the lowest two rows).
+frames 50-79: 89 % of their sequence truth lies in the lowest two rows).
 
 A face run is found from the road: where a ring passes from a drivable cell to a non-drivable one
 (across at most `face_gap_m`: the ring's own occluders, the ego's body or a pole, hide some of it), its
@@ -83,8 +83,8 @@ def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: n
 
     p (3, M) float64 m, x / y / z rows of the on-road entries ring by ring in azimuth order, sensor
     frame; line (M,) int64 the ring of each; road, raised (M,) bool. Returns (R, 2) int64
-    [start, stop) entry ranges of the runs, each once, in the order found. Only the road's class
-    edges are visited: the work is bounded by them, not by M.
+    [start, stop) entry ranges of the runs, each once, in the order found. Past one scan of the
+    road flags, the work is done at the road's class edges only (no geometry for the other entries).
     """
     m = road.size
     out = np.empty((16, 2), dtype=np.int64)
