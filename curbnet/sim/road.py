@@ -83,8 +83,9 @@ def nearest_vertex(pts: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """(P,) int64 index of the vertex of xy (N, 2) nearest to each of pts (P, 2), metres.
 
     Exact (squared Euclidean distances, as scipy's cKDTree, which it replaced: the same indices on
-    the grids of 8 scenarios x 3 seeds, and in tests/sim/test_road.py), and ~3x faster on these grids: most cells lie far
-    from the road, where a KD-tree visits many near-equidistant vertices. Consecutive vertices lie at
+    the grids of 8 scenarios x 3 seeds, and in tests/sim/test_road.py), and ~3x faster on these
+    grids: most cells lie far from the road, where a KD-tree visits many near-equidistant
+    vertices. Consecutive vertices lie at
     most `gap` apart, so a vertex k steps from one at distance d is at least d - k gap away: the
     search walks both ways from the previous point's answer (neighbouring cells share it) and skips
     the vertices that cannot be nearer.

@@ -119,18 +119,18 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         if runs.shape[0]:
             length = runs[:, 1] - runs[:, 0]                                         # (R,) entries
             run_entry = np.concatenate([np.arange(a, b) for a, b in runs])           # (sum,) ring entries
-            face_cells = idx[run_entry]
-            if cfg.face_fit:
+            if not cfg.face_fit:
+                face_cells = idx[run_entry]
+            else:
                 run_xy = (np.add.reduceat(ring_p[:2, run_entry].T, np.cumsum(length) - length)
                           / length[:, None])                                         # (R, 2) m, each run's centre
                 of = np.concatenate([of, keep.size + np.repeat(np.arange(runs.shape[0]), length)])
-                cells = np.concatenate([cells, face_cells])
+                cells = np.concatenate([cells, idx[run_entry]])
                 ones = np.ones(run_entry.size, dtype=bool)
                 fit, from_ring = np.concatenate([fit, ones]), np.concatenate([from_ring, ones])
                 xy = np.concatenate([xy, run_xy])
                 keep = np.concatenate([keep, np.ones(runs.shape[0], dtype=bool)])
                 rising = np.concatenate([rising, np.ones(runs.shape[0], dtype=bool)])
-                face_cells = face_cells[:0]
     if score is not None and cfg.score_gate > 0:   # the score is evidence: no gate unless asked for
         gate = np.asarray(score)[rows].reshape(-1) >= cfg.score_gate                 # (h*W,) bool
         ok = keep[of] & gate[cells]

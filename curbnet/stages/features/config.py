@@ -93,8 +93,7 @@ class FeatureConfig:
                 f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
         require(0 <= self.raised_share <= 1 and 0 <= self.side_cover <= 1, "features",
                 "0 <= raised_share <= 1 and 0 <= side_cover <= 1")
-        require(self.face_step_m > 0 and self.face_gap_m > 0 and self.face_tol_m > 0 and self.face_max_m > 0 and self.face_on_m >= 0
-                and self.face_ref_m > 0 and self.face_lead_m >= 0 and self.face_min_m >= 0, "features",
-                "face_step_m, face_gap_m, face_tol_m, face_max_m, face_ref_m > 0 m; face_on_m, face_lead_m, face_min_m >= 0")
+        require_positive(self, "features", "face_step_m", "face_gap_m", "face_tol_m", "face_max_m", "face_ref_m")
+        require_non_negative(self, "features", "face_on_m", "face_lead_m", "face_min_m")
         require(0 <= self.face_fraction < 1 and self.foot_tol > 0 and self.road_slope_max >= 0 and self.step_t >= 0,
                 "features", "0 <= face_fraction < 1, foot_tol > 0 m, road_slope_max >= 0, step_t >= 0")

@@ -30,7 +30,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .agreement import principal_stds
 from .config import FeatureConfig
+
+# agreement's formula for the spread of a point set about its line, compiled for the kernel.
+_principal_stds = njit(cache=True)(principal_stds)
 
 
 @njit(cache=True, inline="always")
@@ -76,9 +80,9 @@ def _road_range(p: np.ndarray, line: np.ndarray, road: np.ndarray, k: int, d: in
 
 
 @njit(cache=True)
-def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: np.ndarray, use_raised: bool,
-                    smax: float, gap: float, ref_m: float, lead_m: float, h_on: float, h_min: float, h_max: float,
-                    tol: float, len_min: float, max_len: float, share_min: float):
+def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: np.ndarray, smax: float, gap: float,
+                    ref_m: float, lead_m: float, h_on: float, h_min: float, h_max: float, tol: float, len_min: float,
+                    max_len: float, share_min: float):
     """Face runs along rings (see the module docstring).
 
     p (3, M) float64 m, x / y / z rows of the on-road entries ring by ring in azimuth order, sensor
@@ -91,9 +95,7 @@ def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: n
     n_out = 0
     buf = np.empty(64)
     for k in range(1, m):
-        if road[k - 1] == road[k] or line[k] != line[k - 1]:
-            continue
-        if _step(p, line, k) > gap:
+        if road[k - 1] == road[k] or _step(p, line, k) > gap:   # not a road edge, or a gap (or a new ring)
             continue
         # The seed: road on one side of the k-1 | k boundary; walk away from it (d = +1 or -1).
         d = 1 if road[k - 1] else -1
@@ -145,7 +147,7 @@ def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: n
         # a small step stays level.
         if not (h_min <= hmax <= h_max) or hmax - h_first < h_min:
             continue
-        # Straight in XY: the smaller principal variance of the run's points.
+        # Straight in XY: the smaller principal std of the run's points (centred: their sums are 0).
         n = hi - lo
         mx, my = p[0, lo:hi].mean(), p[1, lo:hi].mean()
         sxx = sxy = syy = length = 0.0
@@ -156,11 +158,10 @@ def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: n
             syy += ey * ey
             if i > lo:
                 length += _step(p, line, i)
-        sxx, sxy, syy = sxx / n, sxy / n, syy / n
-        small = 0.5 * (sxx + syy) - np.sqrt(0.25 * (sxx - syy) ** 2 + sxy ** 2)
-        if np.sqrt(max(small, 0.0)) > tol or length < len_min:
+        _, small = _principal_stds(float(n), 0.0, 0.0, sxx, sxy, syy)
+        if small > tol or length < len_min:
             continue
-        if use_raised and raised[lo:hi].mean() < share_min:
+        if raised[lo:hi].mean() < share_min:
             continue
         if n_out == out.shape[0]:
             grown = np.empty((2 * n_out, 2), dtype=np.int64)
@@ -187,7 +188,6 @@ def face_runs(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: np.ndar
     if not cfg.face_runs or raised is None or p.shape[1] < 3:
         return np.zeros((0, 2), dtype=np.int64)
     return face_run_kernel(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(line, dtype=np.int64),
-                           np.ascontiguousarray(road, dtype=bool),
-                           np.ascontiguousarray(raised, dtype=bool), cfg.raised_share > 0,
+                           np.ascontiguousarray(road, dtype=bool), np.ascontiguousarray(raised, dtype=bool),
                            cfg.face_step_m, cfg.face_gap_m, cfg.face_ref_m, cfg.face_lead_m, cfg.face_on_m, cfg.height_min,
                            cfg.height_max, cfg.face_tol_m, cfg.face_min_m, cfg.face_max_m, cfg.raised_share)
