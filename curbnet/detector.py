@@ -213,7 +213,9 @@ class CurbDetector:
 
         # (H, W) bool, a curb's possible raised side: the classes' Sidewalk / Ground. Without labels
         # the class-agreement test is off (None): the ground model's road ends at the first step,
-        # so its split has no class edge to agree with (measured: no curb left on a simulated curve).
+        # so its split has no class edge to agree with (measured: no curb left on a simulated curve);
+        # optionally the features reject a step with the ground model's road on both sides
+        # (features.road_both: a crown or a cross-slope change; off by default).
         raised = class_mask(labels, (GROUND, SIDEWALK)) if from_labels and cfg.features.raised_share > 0 else None
         feat = curb_features(scan.xyz, on_road, cfg.features, curb_score, raised, drivable)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each

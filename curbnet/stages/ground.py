@@ -23,7 +23,16 @@ road surface for the road angles, sidewalks and verges excluded). The first cell
 estimated sensor height (`sensor_height`: the most common lowest near return of a column, so any
 sensor on any mounting finds its road), extended along the road plane's grade in that column's
 direction (`ground_tilt`: a hill, a cross-slope, a tilted mount), within
-min(init_tol + init_slope * r, init_max). Rows that look above
+min(init_tol + init_slope * r, init_max). A rise of road_step above the ground's line ends the
+road in a column; on the first link, from that virtual cell, first_road_step. The estimated
+height reads low where the road falls away past a crown (002 frames 00-47: the first road cells
+stood 8-15 cm above it), so with the default (road_step there too) the road ends at the first
+cell in most columns: 10 % of 002's road cells within 30 m are road (`tools/ground_cover.py`).
+first_road_step 0.2 raises that to 42 %, and on the simulator's tuning seeds from 11-77 % to
+78-96 %, but lets in more sidewalk (002 16 -> 23 %; simulated curve 3 -> 25 %, where the lowest
+ring lands on the sidewalk). Not the default: with features.road_both it lost recall on streets
+no tuning saw (see features.road_both).
+Rows that look above
 `max_elevation_deg` are never ground. Cost: ~30 operations on 1,856-wide rows per row below the
 horizon (47 on the Pandar64), a few ms a frame.
 
@@ -67,11 +76,16 @@ class GroundConfig:
     burst_m: float = 1.0              # m, horizontal: ...if it rises within this of the run's last cell
     back_tol: float = 0.1             # m, a cell closer than the previous ground cell by more than this is not ground
     road_step: float = 0.03           # m, a rise above the ground's line this high ends the ego's road in a column
+    first_road_step: float = 0.03     # m, road_step of a column's first link, from the virtual cell under the sensor
+                                      # (whose height reads 3-15 cm low past a crown: 002 frames 00-47); 0.2 keeps
+                                      # more road, with sidewalk too (measured in the module docstring)
 
     def check(self) -> None:
         require(self.method in ("columns", "patchwork"), "ground", "method must be 'columns' or 'patchwork'")
         require(self.min_range >= 0 and self.sensor_height >= 0 and self.height_near_m > self.min_range,
                 "ground", "min_range >= 0 m, sensor_height >= 0 m, height_near_m > min_range")
+        require(self.road_step > 0 and self.first_road_step >= self.road_step, "ground",
+                "road_step > 0 m and first_road_step >= road_step")
         require(self.max_slope >= 0 and self.flat_tol > 0 and self.max_dev >= self.flat_tol and self.obstacle_height > 0,
                 "ground", "max_slope >= 0, flat_tol > 0 m, max_dev >= flat_tol, obstacle_height > 0 m")
 
@@ -229,7 +243,7 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
         f = np.float32
         walk_columns(z, r, usable, f(cfg.init_tol), f(cfg.init_slope), f(cfg.init_max), grade, f(cfg.flat_tol), f(cfg.slope_tol), f(cfg.max_dev),
                      f(cfg.flat_max_grade), f(0.01), f(-cfg.back_tol), f(cfg.obstacle_height), f(cfg.grade_min_dr),
-                     f(cfg.max_slope), f(cfg.burst_m), f(cfg.road_step), f(cfg.foot_m), f(cfg.foot_lift),
+                     f(cfg.max_slope), f(cfg.burst_m), f(cfg.road_step), f(cfg.first_road_step), f(cfg.foot_m), f(cfg.foot_lift),
                      g, wk, rd, lift)
     else:
         init_slack = np.minimum(cfg.init_tol + cfg.init_slope * r[:n], cfg.init_max)   # (n, W) m, against the virtual cell
@@ -261,6 +275,7 @@ def _walk_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, init_slack: np
     on_road = np.ones(w, bool)                                  # (W,) no step up taken yet: still the ego's road
     tol, spread, max_grade = np.float32(cfg.flat_tol), np.float32(cfg.slope_tol), np.float32(cfg.max_slope)
     cap, reach, road_step = np.float32(cfg.max_dev), np.float32(cfg.burst_m), np.float32(cfg.road_step)
+    first_step = np.float32(cfg.first_road_step)
     steep, noise = np.float32(cfg.flat_max_grade), np.float32(0.01)
     back, obstacle, min_dr = np.float32(-cfg.back_tol), np.float32(cfg.obstacle_height), np.float32(cfg.grade_min_dr)
     f32 = lambda: np.empty(w, np.float32)                      # noqa: E731  (W,) scratch, reused every row
@@ -308,7 +323,9 @@ def _walk_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, init_slack: np
         take = np.logical_or(flat, step, out=g[i])
         np.logical_and(flat, on_road, out=rd[i])
         # a step up (even a low curb that passes as flat) leaves the road for good
-        np.greater(rise_s, road_step, out=m1)
+        np.copyto(t1, road_step)
+        np.copyto(t1, first_step, where=first)
+        np.greater(rise_s, t1, out=m1)
         m1 &= take
         np.greater(on_road, m1, out=on_road)
         base_row[i] = b_row

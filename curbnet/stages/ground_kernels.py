@@ -25,7 +25,8 @@ FIRST, ON_ROAD, OPEN_OVER, OPEN_WALL = 1, 2, 4, 8
 
 @njit(cache=True, nogil=True, error_model="numpy")   # numpy: x / 0 is inf, not an exception
 def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spread, cap, steep, noise, back, obstacle,
-                 min_dr, max_grade, reach, road_step, foot_m, foot_lift, ground, weak, road, height):
+                 min_dr, max_grade, reach, road_step, first_step, foot_m, foot_lift, ground, weak, road,
+                 height):
     """The walk of every column, nearest row first, then bursts and feet; fills the outputs.
 
     Two passes over the cells, each one loop across the columns of a row, branch-free so that LLVM
@@ -45,7 +46,8 @@ def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spre
         the virtual cell: min(init_tol + init_slope * r, init_max), m
     grade0 : (W,) float32 1, the road plane's grade along each column's azimuth
     tol .. foot_lift : float32 scalars, GroundConfig's flat_tol, slope_tol, max_dev, flat_max_grade,
-        1 cm, -back_tol, obstacle_height, grade_min_dr, max_slope, burst_m, road_step, foot_m, foot_lift
+        1 cm, -back_tol, obstacle_height, grade_min_dr, max_slope, burst_m, road_step, first_road_step,
+        foot_m, foot_lift
     ground, weak, road : (n, W) bool outputs; height : (n, W) float32 m output (above the run's base);
         all in the scan's row order (row i is walk row n - 1 - i)
     """
@@ -101,7 +103,7 @@ def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spre
             cell[s, j] = (np.uint8(take) * TAKE | np.uint8(step) * STEP | np.uint8(flat & orr) * ROAD
                           | np.uint8(flat) * FLAT | np.uint8(run_over) * RUN_OVER | np.uint8(run_wall) * RUN_WALL)
             lift[s, j] = zb if ret else zero
-            orr = orr & (not (take & (rise_s > road_step)))
+            orr = orr & (not (take & (rise_s > (first_step if fst else road_step))))   # the first link: from the virtual cell
             q = dz / dr
             gr = max(min(q, max_grade), -max_grade) if flat & (dr >= min_dr) & (not fst) else gr
             grade[j] = gr

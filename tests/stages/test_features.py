@@ -275,6 +275,30 @@ def test_classes_must_agree_with_the_step(monkeypatch):
     assert np.array_equal(bounded.peak, whole.peak) and np.array_equal(bounded.entries, whole.entries)
 
 
+def test_without_classes_a_step_within_the_ego_road_is_no_curb():
+    # Label-free (no classes, the ground model's road given): a cross-slope change on the road that
+    # climbs 7 cm over 1 m and levels off (002 frame 30, ring 59) reads as a step above the road
+    # side's line. With the ground model's road on both sides it is no curb (road_both); a
+    # 12 cm curb whose raised side the walk left keeps its crossing, and so does a step where the
+    # ground model has no road to say (its road ended earlier: a far crossing).
+    from curbnet.stages.features import line_candidates
+    y = np.arange(2.0, 9.0, 0.05)
+    zero = np.zeros(y.size, np.int64)
+    noise = np.random.default_rng(4).normal(0, 0.003, y.size)
+    kink = np.column_stack([np.full(y.size, 10.0), y, np.clip(0.07 * (y - 5.0), 0.0, 0.07) + noise])
+    cfg, off = FeatureConfig(road_both=0.5), FeatureConfig()
+    everywhere = np.ones(y.size, bool)
+    assert line_candidates(kink, zero, zero, 1856, False, off, road=everywhere).peak.size    # the false step...
+    assert not line_candidates(kink, zero, zero, 1856, False, cfg, road=everywhere).peak.size   # ...rejected
+    assert line_candidates(kink, zero, zero, 1856, False, cfg, road=np.zeros(y.size, bool)).peak.size
+    curb = np.column_stack([np.full(y.size, 10.0), y, np.where(y < 5.0, 0.0, 0.12) + noise])
+    walk = line_candidates(curb, zero, zero, 1856, False, cfg, road=y < 5.0).masks(y.size)[1]
+    assert walk.any() and np.all(np.abs(curb[walk, 1] - 5.0) < 0.15)
+    assert not line_candidates(curb, zero, zero, 1856, False, cfg, road=everywhere).peak.size
+    # With classes the rule is off: the class test decides, whatever the road says.
+    assert line_candidates(curb, zero, zero, 1856, False, cfg, raised=y >= 5.0, road=everywhere).peak.size
+
+
 def test_line_agreement_tolerance_grows_with_range():
     # Feet scattered 0.25 m across a curb 25 m out fail the near-range tolerance, pass the far one.
     from curbnet.stages.features import line_agreement

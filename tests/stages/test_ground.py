@@ -38,6 +38,23 @@ def test_curb_and_sidewalk_are_ground_the_face_weak():
     assert g.height[::-1, 0][12:14].max() > 0.1                         # the face stands above the road
 
 
+def test_a_sensor_height_read_low_keeps_the_road_a_sidewalk_first_ends_it():
+    """The first link starts at the virtual cell under the sensor: with first_road_step 0.2 a height
+    estimate 10 cm too low (002 past a crown) does not end the road there, a sidewalk 25 cm up
+    does; later links keep road_step. By default (first_road_step = road_step) the road ends at
+    the first cell."""
+    keep = dict(first_road_step=0.2)
+    plain = column_ground(*profile_scan(road(4, 14, 0.5, -1.8)), GroundConfig(sensor_height=1.9, **keep))
+    assert plain.road[::-1, 0].all()
+    default = column_ground(*profile_scan(road(4, 14, 0.5, -1.8)), GroundConfig(sensor_height=1.9))
+    assert default.road[::-1, 0].sum() == 1                            # the first cell only
+    side = column_ground(*profile_scan(road(4, 14, 0.5, -1.55)), GroundConfig(sensor_height=1.8, **keep))
+    assert side.ground.all() and side.road[::-1, 0].sum() == 1          # ground, not the ego's road
+    curb = road(4, 8, 0.5) + road(8.5, 14, 0.5, -1.7)                   # a 10 cm step at 8.25 m
+    later = column_ground(*profile_scan(curb), GroundConfig(sensor_height=1.8, **keep))
+    assert later.road[::-1, 0].tolist() == [True] * 8 + [False] * 11
+
+
 def test_a_car_is_not_ground_its_foot_neither_the_road_beyond_is():
     car = [(8.0, -1.8 + dz) for dz in (0.1, 0.25, 0.4, 0.55, 0.7, 0.9, 1.1, 1.3)]
     pts = road(4, 8, 0.5) + car + road(14, 20, 1.0)

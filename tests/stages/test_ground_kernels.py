@@ -48,7 +48,8 @@ def test_compiled_walk_equals_numpy_on_noise_and_other_settings():
     valid = rng.random((h, w)) > 0.15
     xyz[~valid] = np.nan
     for cfg in (GroundConfig(), GroundConfig(sensor_height=1.7, flat_tol=0.05, obstacle_height=0.2,
-                                             back_tol=0.3, burst_m=3.0, foot_m=1.0, foot_lift=0.02)):
+                                             back_tol=0.3, burst_m=3.0, foot_m=1.0, foot_lift=0.02,
+                                             first_road_step=0.2)):
         assert_same(xyz, valid, cfg)
 
 

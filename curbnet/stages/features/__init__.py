@@ -66,7 +66,9 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     raised : optional (H, W) bool, cells whose class may be a curb's raised side (used with
         raised_share > 0)
     drivable : optional (H, W) bool, the split's drivable cells (a curb's low side); with it and
-        `raised` (and features.face_runs) the faces a ring runs along are curb too (`face_runs`)
+        `raised` (and features.face_runs) the faces a ring runs along are curb too (`face_runs`);
+        with it and without `raised`, a step with drivable cells on both sides is no curb
+        (features.road_both)
 
     Returns
     -------
@@ -88,8 +90,10 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1):
         scale = limit_scale(np.asarray(score, dtype=np.float64)[rows].reshape(-1), cfg)
     up = None if raised is None else raised[rows].reshape(-1)    # (h*W,) bool
+    rd = None if (drivable is None or up is not None) else drivable[rows].reshape(-1)   # (h*W,) bool
     ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
-                           None if scale is None else scale[idx], None, None if up is None else up[idx])
+                           None if scale is None else scale[idx], None, None if up is None else up[idx],
+                           None if rd is None else rd[idx])
     parts = [(ring, idx, ring_of[ring.foot])]                   # (crossings, entry -> sub cell, line of each crossing)
     if cfg.across_rings and h >= 3:
         # Column by column: (M,) cells, columns, rows and (3, M) m points.
@@ -97,7 +101,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         # Columns read the noise of their points' rings: a column holds too few points to measure its own.
         col = line_candidates(col_p.T, col_of, col_of, w, False, cfg,
                               None if scale is None else scale[cell], ring.noise[row_of],
-                              None if up is None else up[cell])
+                              None if up is None else up[cell], None if rd is None else rd[cell])
         parts.append((col, cell, h + col_of[col.foot]))
     # One list of crossings from rings and columns: positions, lines, cells.
     offset = np.cumsum([0] + [c.peak.size for c, _, _ in parts])

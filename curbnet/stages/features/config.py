@@ -47,6 +47,9 @@ class FeatureConfig:
     level_needs_outer: bool = False   # the level test needs points beyond the raised side (else it passes)
     raised_share: float = 0.5        # 1, the raised side window must hold this share of raised classes (Sidewalk,
                                      # Ground) when the caller passes them (0: off)
+    road_both: float = 0.0           # 1, without classes: a step whose both side windows hold this share of the
+                                     # ground model's road is no curb (a crown, a cross-slope change; 0: off; off by
+                                     # default: measured in height_step's docstring)
     side_cover: float = 0.5          # 1, both side windows must hold points over this share of their length (0: off)
     foot_noise_k: float = 2.0        # 1, a foot lies within max(foot_tol, this x the line's noise) of the road line
     outward_rise: bool = True        # feet only where the step rises away from the ego (|y| grows)
@@ -91,8 +94,8 @@ class FeatureConfig:
                              "inward_weight", "level_ratio", "foot_noise_k", "foot_refits", "foot_gap_m")
         require(0 <= self.score_min <= self.score_confident <= 1, "features",
                 f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
-        require(0 <= self.raised_share <= 1 and 0 <= self.side_cover <= 1, "features",
-                "0 <= raised_share <= 1 and 0 <= side_cover <= 1")
+        require(0 <= self.raised_share <= 1 and 0 <= self.side_cover <= 1 and 0 <= self.road_both <= 1, "features",
+                "0 <= raised_share <= 1, 0 <= side_cover <= 1 and 0 <= road_both <= 1")
         require_positive(self, "features", "face_step_m", "face_gap_m", "face_tol_m", "face_max_m", "face_ref_m")
         require_non_negative(self, "features", "face_on_m", "face_lead_m", "face_min_m")
         require(0 <= self.face_fraction < 1 and self.foot_tol > 0 and self.road_slope_max >= 0 and self.step_t >= 0,

@@ -11,7 +11,14 @@ indices), so a road crown or cross-slope, which a fixed +-5-point window turns i
   within +-side_far along the line (a peak);
 - height deviation: the std of z over +-window_m is at least height_std_min, max-min at most height_max;
 - smoothness: the LOAM curvature |sum(X_j - X_i)| / (n |X_i|) over +-window_m is at least smoothness_min;
-- horizontal continuity at the peak (see ring_continuity).
+- horizontal continuity at the peak (see ring_continuity);
+- without classes, optionally (road_both > 0), the ground model's road (the split's drivable
+  cells) must not fill both side windows: a crown or a cross-slope change within the ego's road
+  is no curb (002 frames 00-44 without labels: 94 % of the false curb cells lay on Road). With
+  road_both 0.5 and ground.first_road_step 0.2, chosen on the tuning data (002 00-44: precision
+  0.428 -> 0.571, F1 0.420 -> 0.465; simulated tuning seeds F1 -0.008 to +0.023), streets no
+  tuning saw lost recall (SemanticKITTI R@0.15 0.737 -> 0.425, unseen parked-driveways 0.657 ->
+  0.594): it is off by default.
 Each kept peak is a *crossing* of the line over a curb: the cells within band_m of it, its foot
 (the bottom of the face, `curb_foot.find_feet`) and lower face.
 
@@ -144,7 +151,8 @@ def _peaks(delta: np.ndarray, limit, half: tuple, floor: float, cfg: FeatureConf
 
 def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring: bool,
                     cfg: FeatureConfig, scale: np.ndarray | None = None,
-                    noise: np.ndarray | None = None, raised: np.ndarray | None = None) -> LineCrossings:
+                    noise: np.ndarray | None = None, raised: np.ndarray | None = None,
+                    road: np.ndarray | None = None) -> LineCrossings:
     """Curb crossings among points ordered along lines.
 
     Parameters
@@ -157,6 +165,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         their rings'); None: each line's own, measured here (`road_line.line_noise`)
     raised : optional (M,) bool, the entry's class may be a curb's raised side (sidewalk, ground);
         with raised_share > 0 the raised side window must hold at least that share of such entries
+    road : optional (M,) bool, the ground model's road (without classes): with road_both > 0 a step
+        whose both side windows hold that share of it is no curb; unused when `raised` is given
 
     Returns
     -------
@@ -184,7 +194,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     line_edges = edges                                          # every entry's (for the noise)
     z = np.ascontiguousarray(p[:, 2])                           # (M,) m
     # Prefix sums over all entries in one pass: u (arc from the line start), u^2, z, u z, z^2, |y|, raised.
-    raised = np.zeros(0, bool) if raised is None else np.asarray(raised, bool)
+    road_both = float(cfg.road_both) if (road is not None and not bounded) else 0.0
+    raised = (np.asarray(road, bool) if road_both > 0 else np.zeros(0, bool)) if raised is None else np.asarray(raised, bool)
     u, csum = line_sums_kernel(s, same, z, np.abs(p[:, 1]), raised)
     # csum (M+1, 8): the prefix sums, entry-major (columns u, u^2, z, u z, z^2, |y|, raised).
     if bounded:
@@ -236,7 +247,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
                                win, se, road_after, grade, step, edges.ramp, edges.q, csum, float(cfg.height_min),
                                float(cfg.step_t), float(cfg.height_min_per_m), float(cfg.height_min_from),
                                float(cfg.side_cover), float(cfg.side_near), float(cfg.side_far),
-                               float(cfg.level_ratio), int(cfg.min_side_points), bool(cfg.level_needs_outer), share)
+                               float(cfg.level_ratio), int(cfg.min_side_points), bool(cfg.level_needs_outer),
+                               share if bounded else 0.0, road_both)
     # One peak per crossing: a step is the largest passing one within +-side_far (a gutter seen
     # from the crown side 1-2 m before the face is the same curb).
     peak = _peaks(delta, limit, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg)   # (P,) entries

@@ -601,7 +601,8 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
                     scale: np.ndarray, win: np.ndarray, se: np.ndarray, road_after: np.ndarray, grade: np.ndarray,
                     step: np.ndarray, ramp: np.ndarray, sq: np.ndarray, cs: np.ndarray, height_min: float,
                     step_t: float, per_m: float, from_m: float, side_cover: float, near: float, far: float,
-                    level_ratio: float, min_pts: int, needs_outer: bool, raised_share: float) -> np.ndarray:
+                    level_ratio: float, min_pts: int, needs_outer: bool, raised_share: float,
+                    road_both: float = 0.0) -> np.ndarray:
     """The lower limits of C candidate entries c, at positions q among the R rows of the side windows
     win (4, R) (road_line_rows'), inf where a test fails, in one pass (height_step.line_candidates'
     limit: road_line.step_limit, times scale, where road_line.sides_cover, road_line.levels_off and
@@ -611,7 +612,9 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
 
     x, y, u, noise, scale (M,) per entry (scale empty: none); se, road_after, grade, step (R,) per
     row; sq (R,) m the rows' arc (ramp's entries of sq -+ 2 side_far bound the outer windows);
-    cs (M+1, 8) prefix sums (line_sums_kernel; column 6 the raised classes, used with raised_share > 0).
+    cs (M+1, 8) prefix sums (line_sums_kernel; column 6 the raised classes, used with raised_share > 0,
+    or without classes the ground model's road, used with road_both > 0: a step whose both side
+    windows hold that share of it fails).
     Queries come sorted (c sorted): the outer windows' edges walk (_edge).
     """
     n_c = c.shape[0]
@@ -658,6 +661,11 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
             n_r, n_d = max(r1 - r0, 1), max(d1 - d0, 1)
             ok = ok and (cs[r1, 6] - cs[r0, 6]) >= raised_share * n_r
             ok = ok and n_d - (cs[d1, 6] - cs[d0, 6]) >= raised_share * n_d
+        if road_both > 0:
+            # without classes, column 6 holds the ground model's road: a step with the ego's road on
+            # both sides (a crown, a cross-slope change) is no curb
+            n_b, n_a = max(b1 - b0, 1), max(a1 - a0, 1)
+            ok = ok and not ((cs[b1, 6] - cs[b0, 6]) >= road_both * n_b and (cs[a1, 6] - cs[a0, 6]) >= road_both * n_a)
         out[k] = lim if ok else np.inf
     return out
 
