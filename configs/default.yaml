@@ -31,7 +31,8 @@ ground:  # GroundConfig (curbnet.stages.ground): the label-free split, used when
   burst_m: 1.0  # m, horizontal: ...if it rises within this of the run's last cell (a wall beyond a gap is not the run's)
   back_tol: 0.1  # m, a cell closer than the previous ground cell by more than this is not ground
   road_step: 0.03  # m, a rise above the ground's line this high ends the ego's road in a column (the road angles' road surface)
-  first_road_step: 0.03  # m, the same on a column's first link, from the virtual cell under the sensor (its estimated height reads 3-15 cm low past a crown: 002 frames 00-47; 0.2 keeps more road and more sidewalk, see curbnet/stages/ground.py)
+  road_under_harmonics: 0  # the virtual cell under the sensor follows the columns' first cells around the ego: a trimmed fit of this many azimuth harmonics (0: off, one plane at the estimated sensor height; 4 measured in curbnet/stages/ground.py)
+  first_road_step: 0.03  # m, the same on a column's first link, from the virtual cell under the sensor (placed 3-15 cm too low past a crown: 002 frames 00-47; 0.2 keeps more road and more sidewalk, see curbnet/stages/ground.py)
 split:  # SplitConfig (curbnet.stages.roi): how the hybrid's CNN refines the ground model's split
   veto_confidence: 0.3  # 1, class probability above which an off-road class takes back weak ground (0.8 / 0.5 / 0.3 compared on validation only: 002 frames 45-49, sim seeds 50000-50003 of the train variation; 0.3 best on each)
   sidewalk_confidence: 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable (road angles)
@@ -83,7 +84,7 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   level_ratio: 0.5  # 1, beyond the raised side the surface may rise at most this x the step more than the road's grade (road_line.levels_off; 0: off)
   level_needs_outer: false  # the level test needs points beyond the raised side (else it passes)
   raised_share: 0.5  # 1, the raised side window holds at least this share of raised classes (Sidewalk, Ground), the road side this share of others (road): the classes agree with the step (0: off)
-  road_both: 0.0  # 1, without classes: a step whose both side windows hold this share of the ground model's road is no curb (a crown, a cross-slope change; 0: off; off by default, see curbnet/stages/features/height_step.py)
+  road_both: 0.0  # 1, without classes: a step whose both side windows hold this share of the ground model's road is no curb (a crown, a cross-slope change; 0: off, the default; 0.5 measured in curbnet/stages/features/height_step.py)
   side_cover: 0.5  # 1, both side windows must hold points over this share of their length (0: off)
   foot_noise_k: 2.0  # 1, a foot lies within max(foot_tol, this x the line's noise) of the road line
   outward_rise: true  # feet (the points fitted) only where the step rises away from the ego (|y| grows)

@@ -24,17 +24,23 @@ estimated sensor height (`sensor_height`: the most common lowest near return of 
 sensor on any mounting finds its road), extended along the road plane's grade in that column's
 direction (`ground_tilt`: a hill, a cross-slope, a tilted mount), within
 min(init_tol + init_slope * r, init_max). A rise of road_step above the ground's line ends the
-road in a column; on the first link, from that virtual cell, first_road_step. The estimated
-height reads low where the road falls away past a crown (002 frames 00-47: the first road cells
-stood 8-15 cm above it), so with the default (road_step there too) the road ends at the first
-cell in most columns: 10 % of 002's road cells within 30 m are road (`tools/ground_cover.py`).
-first_road_step 0.2 raises that to 42 %, and on the simulator's tuning seeds from 11-77 % to
-78-96 %, but lets in more sidewalk (002 16 -> 23 %; simulated curve 3 -> 25 %, where the lowest
-ring lands on the sidewalk). Not the default: with features.road_both it lost recall on streets
-no tuning saw (see features.road_both).
-Rows that look above
-`max_elevation_deg` are never ground. Cost: ~30 operations on 1,856-wide rows per row below the
-horizon (47 on the Pandar64), a few ms a frame.
+road in a column; on the first link, from that virtual cell, first_road_step. The virtual cell
+lies too low where the road falls away past a crown (002 frames 00-47: the first road cells stood
+8-15 cm above it), so with the defaults (road_step there too) the road ends at the first cell in
+most columns: 10 % of 002's road cells within 30 m are road (`tools/ground_cover.py`).
+Two options repair that (off by default; measured on 002 frames 00-49 and the simulator's tuning
+seeds, within 30 m: road cells called road / sidewalk and Ground called road):
+- first_road_step 0.2: 002 42 % / 23 % (from 10 / 16 %); simulated 78-96 % (from 11-77 %), but
+  the curve's sidewalk 25 % (from 3 %): there the lowest ring lands on the sidewalk over a third of
+  the azimuths (the ego beside the curb), and those columns start their road on it.
+- road_under_harmonics 4 (`road_under`): the virtual cell follows the columns' first cells, a
+  trimmed azimuth series started from their low side, so a sidewalk block stays a curb's height
+  above it: 002 38 % / 14 % (00-44) and 30 % / 8 % (45-49, from 10 / 21 %); simulated 78-96 %
+  road with 2-5 % sidewalk. With features.road_both it lost recall on streets no tuning saw (see
+  there), so neither is the default yet.
+
+Rows that look above `max_elevation_deg` are never ground. Cost: ~30 operations on 1,856-wide
+rows per row below the horizon (47 on the Pandar64), a few ms a frame.
 
 `PatchworkGround` runs Patchwork++ (`pypatchworkpp`, Lee et al. 2022) instead (`method:
 patchwork`); measured against the walk on the tuning data it found fewer of the road and sidewalk
@@ -76,16 +82,19 @@ class GroundConfig:
     burst_m: float = 1.0              # m, horizontal: ...if it rises within this of the run's last cell
     back_tol: float = 0.1             # m, a cell closer than the previous ground cell by more than this is not ground
     road_step: float = 0.03           # m, a rise above the ground's line this high ends the ego's road in a column
+    road_under_harmonics: int = 0     # the virtual cell's height follows the columns' first cells around the ego:
+                                      # a trimmed fit of this many azimuth harmonics (`road_under`; 0: off, the plane
+                                      # at the estimated sensor height; 4 measured in the module docstring)
     first_road_step: float = 0.03     # m, road_step of a column's first link, from the virtual cell under the sensor
-                                      # (whose height reads 3-15 cm low past a crown: 002 frames 00-47); 0.2 keeps
+                                      # (placed 3-15 cm too low past a crown: 002 frames 00-47); 0.2 keeps
                                       # more road, with sidewalk too (measured in the module docstring)
 
     def check(self) -> None:
         require(self.method in ("columns", "patchwork"), "ground", "method must be 'columns' or 'patchwork'")
         require(self.min_range >= 0 and self.sensor_height >= 0 and self.height_near_m > self.min_range,
                 "ground", "min_range >= 0 m, sensor_height >= 0 m, height_near_m > min_range")
-        require(self.road_step > 0 and self.first_road_step >= self.road_step, "ground",
-                "road_step > 0 m and first_road_step >= road_step")
+        require(self.road_step > 0 and self.first_road_step >= self.road_step and 0 <= self.road_under_harmonics <= 16,
+                "ground", "road_step > 0 m, first_road_step >= road_step, 0 <= road_under_harmonics <= 16")
         require(self.max_slope >= 0 and self.flat_tol > 0 and self.max_dev >= self.flat_tol and self.obstacle_height > 0,
                 "ground", "max_slope >= 0, flat_tol > 0 m, max_dev >= flat_tol, obstacle_height > 0 m")
 
@@ -137,6 +146,52 @@ def sensor_height(z: np.ndarray, r: np.ndarray, usable: np.ndarray, cfg: GroundC
     k = int(np.argmax(np.convolve(hist, np.ones(3), mode="same")))               # smoothed mode
     mode = 0.5 + 0.05 * (k + 0.5)
     return float(np.median(-low[np.abs(-low - mode) <= 0.075]))                  # refined within its bins
+
+
+def road_under(z: np.ndarray, r: np.ndarray, usable: np.ndarray, h0: float, grade: np.ndarray, az: np.ndarray,
+               harmonics: int, tol: float) -> np.ndarray:
+    """(W,) float32 m, per column, where the virtual cell under the sensor goes, above -h0.
+
+    Each column's nearest usable cell is the road under the sensor as that column sees it, or the
+    sidewalk where the lowest ring lands beyond a curb. Their heights above -h0 vary with azimuth
+    on a crown or a crest, and sit 3-15 cm above it on 002 frames 00-47 (the lowest near return,
+    `sensor_height`, lies beyond the crown); a sidewalk block stands a curb's height above its
+    neighbours. A least-squares series of `harmonics` azimuth harmonics follows the road: fitted
+    first to the cells from 10 cm below to 5 cm above the 20th percentile (the road's side: a
+    smooth series fitted to both would follow the block), then three times to the cells from 10 cm
+    below to 3 cm above the fit. Each column's cell is then placed so that the fitted road lies on
+    the line its first link follows (the column's grade over the first cell's range). Zeros with
+    fewer than 8 cells within tol of -h0 per coefficient.
+
+    z, r : (h, W) m, scan order (row 0 highest); usable : (h, W) bool; grade, az : (W,) dz / dr, rad
+    """
+    h, w = usable.shape
+    cols = np.flatnonzero(usable.any(axis=0))                   # (W',) columns with a usable cell
+    k = (h - 1 - np.argmax(usable[::-1], axis=0))[cols]         # (W',) row of each one's nearest
+    rise = z[k, cols] + h0                                       # (W',) m above -h0 (no plane: a sidewalk tilts it)
+    def basis(a: np.ndarray) -> np.ndarray:                     # (N, 2 harmonics + 1)
+        terms = [f(m * a) for m in range(1, harmonics + 1) for f in (np.cos, np.sin)]
+        return np.column_stack([np.ones(a.size)] + terms)
+    a = basis(az[cols].astype(np.float64))
+    near = np.abs(rise) <= tol
+    if near.sum() < 8 * a.shape[1]:
+        return np.zeros(w, np.float32)
+    # Start from the low side: a sidewalk block stands above the road, and a smooth series fitted
+    # to both would follow it.
+    low = float(np.percentile(rise[near], 20))
+    keep = near & (rise - low >= -0.1) & (rise - low <= 0.05)
+    coef = None
+    for _ in range(3):
+        if keep.sum() < 8 * a.shape[1]:
+            return np.zeros(w, np.float32)
+        coef = np.linalg.lstsq(a[keep], rise[keep], rcond=None)[0]
+        res = rise - a @ coef
+        keep = near & (res >= -0.1) & (res <= 0.03)
+    # the walk's first link runs from the virtual cell along the column's grade: place the cell so
+    # that the road the fit follows lies on that line
+    under = np.clip(basis(az.astype(np.float64)) @ coef, -tol, tol)            # (W,) m
+    under[cols] -= grade[cols] * r[k, cols]
+    return under.astype(np.float32)
 
 
 def ground_tilt(x: np.ndarray, y: np.ndarray, z: np.ndarray, h0: float, cfg: GroundConfig,
@@ -237,6 +292,8 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
     gx, gy = ground_tilt(x, y, zs, h0, cfg, lowest)
     az = np.arctan2(sy, sx)                                     # (W,) rad, column azimuth
     grade = (gx * np.cos(az) + gy * np.sin(az)).astype(np.float32)   # (W,) 1, dz / dr of the road plane
+    if cfg.road_under_harmonics > 0:
+        z[n] = -h0 + road_under(zs, rs, us, h0, grade, az, cfg.road_under_harmonics, cfg.init_tol)
     road = np.zeros((h, w), bool)
     g, wk, rd, lift = ground[top:], weak[top:], road[top:], height[top:]   # (n, W) views, filled by the walk
     if compiled:
@@ -266,7 +323,7 @@ def _walk_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, init_slack: np
     base_row = np.empty((n, w), np.int32)                       # (n, W) row of the base of the cell's run (n: virtual)
 
     # per column: the last accepted cell, the ground grade there, and the last flat cell (the run base)
-    z_prev = np.full(w, -h0, np.float32)                        # (W,) m
+    z_prev = z[n].copy()                                        # (W,) m, the virtual cells
     r_prev = np.zeros(w, np.float32)                            # (W,) m
     z_base = z_prev.copy()                                      # (W,) m
     r_base = r_prev.copy()                                      # (W,) m

@@ -55,6 +55,31 @@ def test_a_sensor_height_read_low_keeps_the_road_a_sidewalk_first_ends_it():
     assert later.road[::-1, 0].tolist() == [True] * 8 + [False] * 11
 
 
+def test_the_road_under_the_sensor_follows_the_first_cells_not_a_sidewalk_block():
+    """A crowned road seen all round (the first ring at 4.3 m, 6 cm lower to the sides than ahead),
+    with the sensor height read 10 cm low, and a sidewalk 15 cm up over a third of the azimuths
+    (the ego beside the curb: the lowest ring lands on it there, as on the simulated curve). The
+    virtual cell follows the road (road_under): every road column keeps its road beyond the first
+    cell, no sidewalk column does; one plane at the estimated height loses the road."""
+    w, rings = 720, np.array([4.3, 5.5, 7.0, 9.0, 12.0])                # m, nearest first
+    az = np.linspace(-np.pi, np.pi, w, endpoint=False)
+    side = (az > -2.2) & (az < -0.1)                                    # right of the ego, about 120 deg
+    crown = -0.06 * np.abs(np.sin(az))                                  # m, lower to the sides
+    z = -1.8 + crown[None, :] + np.where(side, 0.15, 0.0)[None, :] + 0 * rings[:, None]
+    xyz = np.zeros((rings.size, w, 3), np.float32)                      # rows highest (farthest) first
+    xyz[..., 0] = (rings[::-1, None] * np.cos(az))
+    xyz[..., 1] = (rings[::-1, None] * np.sin(az))
+    xyz[..., 2] = z[::-1]
+    valid = np.ones((rings.size, w), bool)
+    cfg = GroundConfig(sensor_height=1.9, min_range=2.0, max_elevation_deg=90.0, road_under_harmonics=4)
+    g = column_ground(xyz, valid, cfg)
+    beyond = g.road[:-1]                                                # rows past the first cell
+    assert g.ground.all()
+    assert beyond[:, ~side].all() and not beyond[:, side].any()
+    plane = column_ground(xyz, valid, GroundConfig(sensor_height=1.9, min_range=2.0, max_elevation_deg=90.0))
+    assert plane.road[:-1][:, ~side].mean() < 0.5
+
+
 def test_a_car_is_not_ground_its_foot_neither_the_road_beyond_is():
     car = [(8.0, -1.8 + dz) for dz in (0.1, 0.25, 0.4, 0.55, 0.7, 0.9, 1.1, 1.3)]
     pts = road(4, 8, 0.5) + car + road(14, 20, 1.0)

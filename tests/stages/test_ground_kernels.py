@@ -27,10 +27,13 @@ def test_compiled_walk_equals_numpy_on_simulated_streets(scenario, variation):
 
 
 def test_compiled_walk_equals_numpy_on_pandaset(pandaset_seq):
-    cfg = GroundConfig()
+    under = GroundConfig(road_under_harmonics=4, first_road_step=0.05)   # per-column virtual cells
     for i in range(0, len(pandaset_seq), 9):
         s = pandaset_seq[i]
-        assert_same(s.xyz, s.valid, cfg)
+        assert_same(s.xyz, s.valid, GroundConfig())
+        assert_same(s.xyz, s.valid, under)
+        moved = column_ground(s.xyz, s.valid, under).road
+        assert not np.array_equal(moved, column_ground(s.xyz, s.valid, GroundConfig()).road)
 
 
 def test_compiled_walk_equals_numpy_on_noise_and_other_settings():
@@ -49,7 +52,7 @@ def test_compiled_walk_equals_numpy_on_noise_and_other_settings():
     xyz[~valid] = np.nan
     for cfg in (GroundConfig(), GroundConfig(sensor_height=1.7, flat_tol=0.05, obstacle_height=0.2,
                                              back_tol=0.3, burst_m=3.0, foot_m=1.0, foot_lift=0.02,
-                                             first_road_step=0.2)):
+                                             first_road_step=0.2, road_under_harmonics=4)):
         assert_same(xyz, valid, cfg)
 
 

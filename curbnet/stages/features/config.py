@@ -48,8 +48,8 @@ class FeatureConfig:
     raised_share: float = 0.5        # 1, the raised side window must hold this share of raised classes (Sidewalk,
                                      # Ground) when the caller passes them (0: off)
     road_both: float = 0.0           # 1, without classes: a step whose both side windows hold this share of the
-                                     # ground model's road is no curb (a crown, a cross-slope change; 0: off; off by
-                                     # default: measured in height_step's docstring)
+                                     # ground model's road is no curb (a crown, a cross-slope change; 0: off, the
+                                     # default; 0.5 measured in height_step's docstring)
     side_cover: float = 0.5          # 1, both side windows must hold points over this share of their length (0: off)
     foot_noise_k: float = 2.0        # 1, a foot lies within max(foot_tol, this x the line's noise) of the road line
     outward_rise: bool = True        # feet only where the step rises away from the ego (|y| grows)

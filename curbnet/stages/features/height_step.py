@@ -14,11 +14,13 @@ indices), so a road crown or cross-slope, which a fixed +-5-point window turns i
 - horizontal continuity at the peak (see ring_continuity);
 - without classes, optionally (road_both > 0), the ground model's road (the split's drivable
   cells) must not fill both side windows: a crown or a cross-slope change within the ego's road
-  is no curb (002 frames 00-44 without labels: 94 % of the false curb cells lay on Road). With
-  road_both 0.5 and ground.first_road_step 0.2, chosen on the tuning data (002 00-44: precision
-  0.428 -> 0.571, F1 0.420 -> 0.465; simulated tuning seeds F1 -0.008 to +0.023), streets no
-  tuning saw lost recall (SemanticKITTI R@0.15 0.737 -> 0.425, unseen parked-driveways 0.657 ->
-  0.594): it is off by default.
+  is no curb (002 frames 00-44 without labels: 94 % of the false curb cells lay on Road). It needs
+  a ground model whose road reaches the curbs (ground.road_under_harmonics). With road_both 0.5
+  and road_under_harmonics 4, chosen on the tuning data (no labels, 002 00-44: P / R / F1 0.428 /
+  0.412 / 0.420 -> 0.670 / 0.411 / 0.509, 45-49 F1 0.355 -> 0.385; the hybrid 0.392 -> 0.495;
+  simulated tuning seeds F1 -0.008 to +0.003), the streets no tuning saw did not follow (no-label
+  hybrid F1: unseen curve 0.714 -> 0.723, parked-driveways 0.607 -> 0.573, intersection 0.660 ->
+  0.645, SemanticKITTI 0.223 -> 0.180, 002 test 0.011 -> 0.012): off by default.
 Each kept peak is a *crossing* of the line over a curb: the cells within band_m of it, its foot
 (the bottom of the face, `curb_foot.find_feet`) and lower face.
 
