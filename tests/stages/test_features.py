@@ -299,6 +299,14 @@ def test_without_classes_a_step_within_the_ego_road_is_no_curb():
     assert line_candidates(curb, zero, zero, 1856, False, cfg, raised=y >= 5.0, road=everywhere).peak.size
 
 
+def test_road_beyond_drops_each_columns_last_drivable_cell():
+    from curbnet.stages.features import road_beyond
+    drivable = np.array([[0, 0, 1],
+                         [1, 0, 1],
+                         [1, 1, 1]], bool)                            # rows highest (farthest) first
+    assert road_beyond(drivable).tolist() == [[False, False, False], [False, False, True], [True, False, True]]
+
+
 def test_line_agreement_tolerance_grows_with_range():
     # Feet scattered 0.25 m across a curb 25 m out fail the near-range tolerance, pass the far one.
     from curbnet.stages.features import line_agreement

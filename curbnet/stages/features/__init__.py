@@ -26,7 +26,7 @@ from .ring_continuity import sorted_search, step_jumps, vertical_continuity
 from ..roi import road_rows
 
 __all__ = ["CurbFeatures", "FeatureConfig", "LineCrossings", "curb_features", "face_runs", "line_agreement", "line_candidates",
-           "sorted_search", "step_jumps", "vertical_continuity"]
+           "road_beyond", "sorted_search", "step_jumps", "vertical_continuity"]
 
 
 class CurbFeatures(NamedTuple):
@@ -52,6 +52,21 @@ def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
                      [cfg.limit_at_min, cfg.limit_at_confident])
 
 
+def road_beyond(drivable: np.ndarray) -> np.ndarray:
+    """(h, W) bool, the drivable cells whose column's next farther row is drivable too.
+
+    The road a column's ground walk went on beyond (rows highest first: the farther row is the one
+    above). A curb's lower face and its foot are the last drivable cells of their columns (the
+    walk stops at the step above them), so a ring that runs up a smeared face keeps its raised
+    side off this road, while a crown or a cross-slope change lies inside it (features.road_both).
+    Measured on the simulated parked-cars tuning seed: with the plain drivable cells road_both lost
+    true curb cells at such faces (recall 0.289 -> 0.282); with these, none.
+    """
+    out = np.zeros_like(drivable)
+    out[1:] = drivable[1:] & drivable[:-1]
+    return out
+
+
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                   score: np.ndarray | None = None, raised: np.ndarray | None = None,
                   drivable: np.ndarray | None = None) -> CurbFeatures:
@@ -67,8 +82,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         raised_share > 0)
     drivable : optional (H, W) bool, the split's drivable cells (a curb's low side); with it and
         `raised` (and features.face_runs) the faces a ring runs along are curb too (`face_runs`);
-        with it and without `raised`, a step with drivable cells on both sides is no curb
-        (features.road_both)
+        with it and without `raised`, a step with drivable cells on both sides (those the walk
+        went on beyond, `road_beyond`) is no curb (features.road_both)
 
     Returns
     -------
@@ -90,7 +105,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1):
         scale = limit_scale(np.asarray(score, dtype=np.float64)[rows].reshape(-1), cfg)
     up = None if raised is None else raised[rows].reshape(-1)    # (h*W,) bool
-    rd = None if (drivable is None or up is not None) else drivable[rows].reshape(-1)   # (h*W,) bool
+    rd = None if (drivable is None or up is not None) else road_beyond(drivable[rows]).reshape(-1)   # (h*W,) bool
     ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
                            None if scale is None else scale[idx], None, None if up is None else up[idx],
                            None if rd is None else rd[idx])

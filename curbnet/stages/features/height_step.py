@@ -20,7 +20,10 @@ indices), so a road crown or cross-slope, which a fixed +-5-point window turns i
   0.412 / 0.420 -> 0.670 / 0.411 / 0.509, 45-49 F1 0.355 -> 0.385; the hybrid 0.392 -> 0.495;
   simulated tuning seeds F1 -0.008 to +0.003), the streets no tuning saw did not follow (no-label
   hybrid F1: unseen curve 0.714 -> 0.723, parked-driveways 0.607 -> 0.573, intersection 0.660 ->
-  0.645, SemanticKITTI 0.223 -> 0.180, 002 test 0.011 -> 0.012): off by default.
+  0.645, SemanticKITTI 0.223 -> 0.180, 002 test 0.011 -> 0.012): off by default. The road it
+  reads since is `road_beyond` (a column's last drivable cell, a curb's foot, is left out), which on
+  the tuning data keeps the simulated seeds within 0.004 of F1 and 002 00-44 at 0.503 (P 0.631,
+  R 0.419); not yet checked on the streets no tuning saw.
 Each kept peak is a *crossing* of the line over a curb: the cells within band_m of it, its foot
 (the bottom of the face, `curb_foot.find_feet`) and lower face.
 
