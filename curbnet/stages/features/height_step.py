@@ -23,7 +23,9 @@ indices), so a road crown or cross-slope, which a fixed +-5-point window turns i
   0.645, SemanticKITTI 0.223 -> 0.180, 002 test 0.011 -> 0.012): off by default. The road it
   reads since is `road_beyond` (a column's last drivable cell, a curb's foot, is left out), which on
   the tuning data keeps the simulated seeds within 0.004 of F1 and 002 00-44 at 0.503 (P 0.631,
-  R 0.419); not yet checked on the streets no tuning saw.
+  R 0.419). On the streets no tuning saw it went: unseen curve 0.714 -> 0.721, parked-driveways
+  0.607 -> 0.612, intersection 0.660 -> 0.644, SemanticKITTI 0.223 -> 0.216 (no-label hybrid F1):
+  still off.
 Each kept peak is a *crossing* of the line over a curb: the cells within band_m of it, its foot
 (the bottom of the face, `curb_foot.find_feet`) and lower face.
 
