@@ -180,7 +180,6 @@ def road_under(z: np.ndarray, r: np.ndarray, usable: np.ndarray, h0: float, grad
     # to both would follow it.
     low = float(np.percentile(rise[near], 20))
     keep = near & (rise - low >= -0.1) & (rise - low <= 0.05)
-    coef = None
     for _ in range(3):
         if keep.sum() < 8 * a.shape[1]:
             return np.zeros(w, np.float32)
@@ -318,7 +317,6 @@ def _walk_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, init_slack: np
     lift_out : (n, W) float32 m output, height above the run's base
     """
     n, w = usable.shape
-    h0 = -z[n, 0]
     over = np.zeros((n, w), bool)                               # (n, W) the cell rose too far above its run's base
     base_row = np.empty((n, w), np.int32)                       # (n, W) row of the base of the cell's run (n: virtual)
 

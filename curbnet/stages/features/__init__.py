@@ -105,7 +105,9 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1):
         scale = limit_scale(np.asarray(score, dtype=np.float64)[rows].reshape(-1), cfg)
     up = None if raised is None else raised[rows].reshape(-1)    # (h*W,) bool
-    rd = None if (drivable is None or up is not None) else road_beyond(drivable[rows]).reshape(-1)   # (h*W,) bool
+    rd = None                                                   # (h*W,) bool, the road for features.road_both
+    if drivable is not None and up is None and cfg.road_both > 0:
+        rd = road_beyond(drivable[rows]).reshape(-1)
     ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
                            None if scale is None else scale[idx], None, None if up is None else up[idx],
                            None if rd is None else rd[idx])

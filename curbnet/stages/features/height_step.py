@@ -201,8 +201,13 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     line_edges = edges                                          # every entry's (for the noise)
     z = np.ascontiguousarray(p[:, 2])                           # (M,) m
     # Prefix sums over all entries in one pass: u (arc from the line start), u^2, z, u z, z^2, |y|, raised.
-    road_both = float(cfg.road_both) if (road is not None and not bounded) else 0.0
-    raised = (np.asarray(road, bool) if road_both > 0 else np.zeros(0, bool)) if raised is None else np.asarray(raised, bool)
+    road_both = float(cfg.road_both) if (road is not None and raised is None) else 0.0
+    if raised is not None:
+        raised = np.asarray(raised, bool)
+    elif road_both > 0:
+        raised = np.asarray(road, bool)     # the prefix sums' class column holds the road then
+    else:
+        raised = np.zeros(0, bool)
     u, csum = line_sums_kernel(s, same, z, np.abs(p[:, 1]), raised)
     # csum (M+1, 8): the prefix sums, entry-major (columns u, u^2, z, u z, z^2, |y|, raised).
     if bounded:
@@ -244,7 +249,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         at = lambda e: np.searchsorted(rows, e)                 # noqa: E731, entries -> positions in rows
 
     win = np.stack([w.b0, w.b1, w.a0, w.a1])                    # (4, R) int64 side window edges
-    share = float(cfg.raised_share) if raised.size else 0.0
+    share = float(cfg.raised_share) if bounded else 0.0
 
     def limit(c: np.ndarray) -> np.ndarray:                     # (C,) m, lower limits of entries c
         # road_line.step_limit (times scale) where sides_cover, levels_off and the class shares
@@ -255,7 +260,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
                                float(cfg.step_t), float(cfg.height_min_per_m), float(cfg.height_min_from),
                                float(cfg.side_cover), float(cfg.side_near), float(cfg.side_far),
                                float(cfg.level_ratio), int(cfg.min_side_points), bool(cfg.level_needs_outer),
-                               share if bounded else 0.0, road_both)
+                               share, road_both)
     # One peak per crossing: a step is the largest passing one within +-side_far (a gutter seen
     # from the crown side 1-2 m before the face is the same curb).
     peak = _peaks(delta, limit, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg)   # (P,) entries
