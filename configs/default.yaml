@@ -36,6 +36,8 @@ ground:  # GroundConfig (curbnet.stages.ground): the label-free split, used when
 split:  # SplitConfig (curbnet.stages.roi): how the hybrid's CNN refines the ground model's split
   veto_confidence: 0.3  # 1, class probability above which an off-road class takes back weak ground (0.8 / 0.5 / 0.3 compared on validation only: 002 frames 45-49, sim seeds 50000-50003 of the train variation; 0.3 best on each)
   sidewalk_confidence: 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable (road angles)
+  road_confidence: 0.0  # 1, Road probability at or above which a cell is surely road: a step with it on both sides is no curb (0: off)
+  road_share: 0.5  # 1, ...both side windows hold at least this share of sure road
 road_angles:  # RoadAnglesConfig (curbnet.stages.road_angles)
   sector_deg: 1.0  # deg, width of one beam sector
   beam_range: 30.0  # m, reach of a beam; obstacles farther away are ignored

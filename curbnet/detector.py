@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -151,7 +151,8 @@ class CurbDetector:
         return self.ground(scan.xyz, scan.valid)
 
     def process(self, scan: Scan, labels: np.ndarray | None = None,
-                curb_score: np.ndarray | None = None, split: RoadSplit | None = None) -> CurbResult:
+                curb_score: np.ndarray | None = None, split: RoadSplit | None = None,
+                road: np.ndarray | None = None) -> CurbResult:
         """Detect (and track) the curbs of one scan.
 
         Parameters
@@ -164,6 +165,9 @@ class CurbDetector:
             limits where it is confident (features.score_min .. score_confident); ignored when None
         split : optional on/off-road split (e.g. the hybrid's ground model refined by the CNN);
             used instead of labels, restricted to the ROI
+        road : optional (H, W) bool, with `split`: cells surely road (the hybrid's `roi.sure_road`);
+            a step with at least split.road_share of it on both sides is no curb (features.road_both's
+            test on this road instead of the ground model's)
         """
         cfg = self.config
         labels = scan.labels if labels is None else labels
@@ -217,7 +221,10 @@ class CurbDetector:
         # optionally the features reject a step with the ground model's road on both sides
         # (features.road_both: a crown or a cross-slope change; off by default).
         raised = class_mask(labels, (GROUND, SIDEWALK)) if from_labels and cfg.features.raised_share > 0 else None
-        feat = curb_features(scan.xyz, on_road, cfg.features, curb_score, raised, drivable)
+        feat_cfg, sure = cfg.features, None
+        if road is not None and split is not None and not from_labels:
+            feat_cfg, sure = replace(cfg.features, road_both=cfg.split.road_share), np.asarray(road, bool) & on_road
+        feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():
             log.info("%s: no curb candidates", scan.name)

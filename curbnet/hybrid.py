@@ -17,7 +17,7 @@ import numpy as np
 
 from .detector import CurbDetector, CurbResult, DetectorConfig
 from .scan import Scan
-from .stages.roi import split_from_ground
+from .stages.roi import split_from_ground, sure_road
 
 
 class HybridDetector:
@@ -74,9 +74,12 @@ class HybridDetector:
         if self.use_ground:
             split = split_from_ground(ground, scan.valid, scan.valid, labels if self.use_classes else None,
                                       confidence, cfg.split)
+            road = None
+            if self.use_classes and cfg.split.road_confidence > 0:
+                road = sure_road(labels, confidence, split.on_road, cfg.split.road_confidence)
             unlabelled = scan.with_labels(None)
             t3 = time.perf_counter()
-            result = self.detector.process(unlabelled, None, score, split)
+            result = self.detector.process(unlabelled, None, score, split, road)
         else:
             t3 = t2
             result = self.detector.process(scan, labels, score)

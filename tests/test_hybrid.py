@@ -93,3 +93,43 @@ def test_sure_cnn_takes_back_weak_ground_only():
     # the ablation's split keeps every ground cell; the refined one drops exactly the weak ones
     assert a.curb.sum() <= b.curb.sum()
     assert not (a.curb & g.weak).any()
+
+
+class _Oracle(_Stub):
+    """A predictor that knows the true classes (the simulator's labels), surely."""
+
+    def predict_all(self, scan, ground=None, confidence_at=None):
+        from curbnet.model.predict import Prediction
+        v = scan.valid
+        return Prediction(scan.labels.copy(), np.where(v, self.curb, 0).astype(np.float32),
+                          np.where(v, self.confidence, 0).astype(np.float32))
+
+
+def test_a_step_the_cnn_surely_calls_road_on_both_sides_is_no_curb():
+    """split.road_confidence: the features' road_both test read on the CNN's sure road. A CNN that
+    is sure everything is road leaves no crossing; one that knows the classes keeps the curbs; an
+    unsure one changes nothing (the geometry decides)."""
+    from curbnet import config as C
+    from curbnet.detector import DetectorConfig
+    from curbnet.hybrid import HybridDetector
+    from curbnet.sim import simulate
+    d = C.to_dict(DetectorConfig())
+    d["split"]["road_confidence"] = 0.9
+    on = C.from_dict(DetectorConfig, d)
+    d["split"]["road_confidence"] = 0.0
+    off = C.from_dict(DetectorConfig, d)
+    scans = [s for s, _ in simulate("straight", 1, seed=5)]
+    scan = scans[0]
+
+
+    road = 4
+    all_road = HybridDetector(on, predictor=_Stub(label=road, confidence=0.99))
+    unsure = HybridDetector(on, predictor=_Stub(label=road, confidence=0.5))
+    oracle = HybridDetector(on, predictor=_Oracle(confidence=0.99))
+    base = HybridDetector(off, predictor=_Oracle(confidence=0.99))
+    a, u, o, b = (det.process(scan) for det in (all_road, unsure, oracle, base))
+    plain = HybridDetector(off, predictor=_Stub(label=road, confidence=0.5)).process(scan)
+    assert (u.curb == plain.curb).all()                         # unsure: as without the test
+    assert b.curb.sum() > 100
+    assert a.curb.sum() < 0.1 * b.curb.sum()                    # sure road everywhere: (almost) no curb
+    assert (o.curb & b.curb).sum() >= 0.95 * b.curb.sum()       # the true classes keep the curbs

@@ -127,10 +127,16 @@ class SplitConfig:
     veto_confidence: float = 0.3      # 1, class probability above which an off-road class takes back weak ground
                                       # (chosen on validation data: 002 frames 45-49, sim seeds 50000-50003)
     sidewalk_confidence: float = 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable
+    road_confidence: float = 0.0      # 1, Road / Road Marking probability at or above which a cell is surely
+                                      # road (`sure_road`): a step with such road on both sides is no curb
+                                      # (0: off; see the README on issue 11 for 0.7)
+    road_share: float = 0.5           # 1, ...on both sides: both side windows hold at least this share of it
 
     def check(self) -> None:
         require(0 < self.veto_confidence <= 1 and 0 < self.sidewalk_confidence <= 1, "split",
                 "veto_confidence and sidewalk_confidence lie in (0, 1]")
+        require(0 <= self.road_confidence <= 1 and 0 < self.road_share <= 1, "split",
+                "road_confidence lies in [0, 1] (0: off) and road_share in (0, 1]")
 
 
 @dataclass
@@ -146,6 +152,20 @@ def split_from_labels(labels: np.ndarray, roi: np.ndarray) -> RoadSplit:
     """The split by class: on-road classes, other labelled cells, Road / Road Marking (labels (H, W) uint8)."""
     on_road, off_road = split_on_off(labels, roi)
     return RoadSplit(on_road, off_road, drivable_cells(labels, roi))
+
+
+def sure_road(labels: np.ndarray, confidence: np.ndarray, on_road: np.ndarray, min_confidence: float) -> np.ndarray:
+    """(H, W) bool, on-road cells a network calls Road / Road Marking with at least `min_confidence`.
+
+    The features reject a step whose both sides are surely road (features.road_both's test read
+    on this road): a crown or a cross-slope change, the no-label detector's main false curbs on
+    real streets. Where the network is unsure (a scan unlike its training data) nothing is sure
+    road, and the step stands on the geometry alone, as without a network.
+
+    labels : (H, W) uint8 predicted curbnet ids; confidence : (H, W) float, their probability;
+    on_road : (H, W) bool, the split's on-road cells
+    """
+    return on_road & (confidence >= min_confidence) & class_mask(labels, DRIVABLE_IDS)
 
 
 def split_from_ground(ground, valid: np.ndarray, roi: np.ndarray, labels: np.ndarray | None = None,

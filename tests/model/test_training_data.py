@@ -1,4 +1,4 @@
-"""Training-data transforms: per-class intensity matching of synthetic scans onto real ones."""
+"""Training data: per-class intensity matching of synthetic scans onto real ones; synthetic sequences by sensor."""
 import numpy as np
 
 from curbnet.model.train.data import Sample, match_intensity
@@ -28,3 +28,18 @@ def test_match_intensity_maps_each_class_and_keeps_order():
     a, b = sim[0].raw[4][sim[0].labels == 5], out[0].raw[4][out[0].labels == 5]
     assert np.array_equal(np.argsort(a, kind="stable"), np.argsort(b, kind="stable"))  # order kept
     assert np.array_equal(sim[0].raw[:4], out[0].raw[:4]) and sim[0].raw[4].max() > 30  # input untouched
+
+
+def test_synthetic_training_sequences_take_the_sensors_in_turn(tmp_path):
+    # data.sim_sensors: sequence q of each scenario entry is seen by sensors[q % n], so a network
+    # trains on the HDL-64E's geometry (another beam table, ring width) as well as the Pandar64's.
+    from curbnet.model.train.data import load_sim
+    from curbnet.sensors import load_profile
+    samples = load_sim(("straight",), 2, 2, 2, 7, tmp_path, "rangenet", "default", ("pandar64", "hdl64"))
+    assert [s.name for s in samples] == ["sim-straight-7-0", "sim-straight-8_hdl64-0"]
+    widths = [s.raw.shape[-1] for s in samples]
+    assert widths == [load_profile("pandar64").columns, load_profile("hdl64").columns] and widths[0] != widths[1]
+    assert all(s.curb.any() for s in samples)
+    again = load_sim(("straight",), 2, 2, 2, 7, tmp_path, "rangenet", "default", ("pandar64", "hdl64"))   # from the cache
+    assert all((a.raw == b.raw).all() for a, b in zip(samples, again))
+    assert len(list(tmp_path.glob("*_hdl64.npz"))) == 1

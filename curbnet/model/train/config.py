@@ -45,6 +45,7 @@ class DataConfig:
     sim_intensity_match: bool = False     # map synthetic intensities per class onto the real training
                                           # frames' distribution (data.match_intensity)
     sim_variation: str = "default"        # curbnet.sim.scenarios.VARIATIONS: "train" is the domain randomization
+    sim_sensors: tuple[str, ...] = ("pandar64",)  # sensor profiles of the synthetic sequences, in turn (q mod n)
     sim_val_scenarios: tuple[str, ...] = ()  # synthetic validation sequences (with the epoch choice and
     sim_val_seed: int = 50000                # the calibration), seeds sim_val_seed + i: never trained on
     samples_per_epoch: int = 400
@@ -56,6 +57,7 @@ class DataConfig:
         require(not (train & test), "data", f"train and test frames overlap: {sorted(train & test)}")
         require(not (val & test), "data", f"validation and test frames overlap: {sorted(val & test)}")
         require(0.0 <= self.sim_ratio <= 1.0, "data", "sim_ratio must lie in [0, 1]")
+        require(len(self.sim_sensors) >= 1, "data", "sim_sensors names at least one sensor profile (pandar64, hdl64)")
         require(self.sim_ratio == 0 or (self.sim_scenarios and self.sim_frames > 0), "data",
                 "sim_ratio > 0 needs sim_scenarios and sim_frames")
         require(self.batch_size > 0 and self.samples_per_epoch >= self.batch_size, "data",

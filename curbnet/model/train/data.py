@@ -100,13 +100,15 @@ def load_pandaset(root: str | Path, frames: list[int], cache_dir: str | Path | N
 
 
 def load_sim(scenarios: tuple[str, ...], sequences: int, frames: int, stride: int, seed: int,
-             cache_dir: str | Path | None = None, kind: str = "points", variation: str = "default") -> list[Sample]:
+             cache_dir: str | Path | None = None, kind: str = "points", variation: str = "default",
+             sensors: tuple[str, ...] = ("pandar64",)) -> list[Sample]:
     """Synthetic scans (curbnet.sim) with their exact curb truth.
 
     For each scenario (a name may repeat), `sequences` sequences of `frames` frames with their own
     seeds (seed + 1000 * i + q) of the given variation (curbnet.sim.scenarios.VARIATIONS); every
     `stride`-th frame is kept (and only those are rendered), so the samples are not near-duplicates.
-    The cache holds the scans, keyed by the simulator's code.
+    Sequence q is seen by sensor profile `sensors[q % len(sensors)]` (curbnet.sensors: "pandar64",
+    "hdl64"). The cache holds the scans, keyed by the simulator's code and the sensor.
     """
     from ... import sim
     from ...sim.generate import _frame_rng
@@ -115,18 +117,21 @@ def load_sim(scenarios: tuple[str, ...], sequences: int, frames: int, stride: in
     for i, name in enumerate(scenarios):
         for q in range(sequences):
             sseed = seed + 1000 * i + q
-            cached = Path(cache_dir) / f"sim_{name}_{sseed}_{frames}_{stride}_scans_{key}.npz" if cache_dir else None
+            sensor = sensors[q % len(sensors)]
+            tag = "" if sensor == "pandar64" else f"_{sensor}"        # Pandar64 keeps its old cache names
+            cached = Path(cache_dir) / f"sim_{name}_{sseed}_{frames}_{stride}_scans_{key}{tag}.npz" if cache_dir else None
             if cached is not None and cached.is_file():
                 pairs = _load_scans(cached)
             else:
                 scene = sim.build_scene(name, sseed, frames, variation)
                 # each frame has its own generator, so the frames not kept need not be rendered
-                pairs = [_truth_curb(sim.render(scene, k, _frame_rng(name, sseed, k))) for k in range(0, frames, stride)]
+                pairs = [_truth_curb(sim.render(scene, k, _frame_rng(name, sseed, k), sensor))
+                         for k in range(0, frames, stride)]
                 if cached is not None:
                     _save_scans(cached, [p[0] for p in pairs], [p[1] for p in pairs])
             for j, (scan, curb) in enumerate(pairs):
                 smp = sample_from_scan(scan, curb, kind)
-                smp.name = f"sim-{name}-{sseed}-{j}"
+                smp.name = f"sim-{name}-{sseed}{tag}-{j}"
                 out.append(smp)
     log.info("simulated %d scans", len(out))
     return out

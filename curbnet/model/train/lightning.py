@@ -110,10 +110,12 @@ class RangeNetData(L.LightningDataModule):
             self.real, self.val = _CACHE[key]
             self.sim = []
             if d.sim_ratio > 0:
-                skey = (tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames, d.sim_stride, cfg.seed, d.sim_variation)
+                skey = (tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames, d.sim_stride, cfg.seed, d.sim_variation,
+                        tuple(d.sim_sensors))
                 if skey not in _CACHE:
                     _CACHE[skey] = load_sim(tuple(d.sim_scenarios), d.sim_sequences, d.sim_frames,
-                                            d.sim_stride, cfg.seed, d.cache_dir or None, "rangenet", d.sim_variation)
+                                            d.sim_stride, cfg.seed, d.cache_dir or None, "rangenet", d.sim_variation,
+                                            tuple(d.sim_sensors))
                 self.sim = _CACHE[skey]
             if d.sim_val_scenarios:
                 vkey = ("val", tuple(d.sim_val_scenarios), d.sim_frames, d.sim_stride, d.sim_val_seed, d.sim_variation)

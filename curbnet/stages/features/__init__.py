@@ -69,7 +69,7 @@ def road_beyond(drivable: np.ndarray) -> np.ndarray:
 
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                   score: np.ndarray | None = None, raised: np.ndarray | None = None,
-                  drivable: np.ndarray | None = None) -> CurbFeatures:
+                  drivable: np.ndarray | None = None, road: np.ndarray | None = None) -> CurbFeatures:
     """Curb candidate cells, their feet (the curb's bottom edge, the points the fits use) and crossings.
 
     Parameters
@@ -84,6 +84,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         `raised` (and features.face_runs) the faces a ring runs along are curb too (`face_runs`);
         with it and without `raised`, a step with drivable cells on both sides (those the walk
         went on beyond, `road_beyond`) is no curb (features.road_both)
+    road : optional (H, W) bool, cells known to be road (the hybrid: what its network surely calls
+        road); without `raised` it replaces `road_beyond(drivable)` in features.road_both's test
 
     Returns
     -------
@@ -106,8 +108,11 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         scale = limit_scale(np.asarray(score, dtype=np.float64)[rows].reshape(-1), cfg)
     up = None if raised is None else raised[rows].reshape(-1)    # (h*W,) bool
     rd = None                                                   # (h*W,) bool, the road for features.road_both
-    if drivable is not None and up is None and cfg.road_both > 0:
-        rd = road_beyond(drivable[rows]).reshape(-1)
+    if up is None and cfg.road_both > 0:
+        if road is not None:
+            rd = np.ascontiguousarray(road[rows]).reshape(-1)
+        elif drivable is not None:
+            rd = road_beyond(drivable[rows]).reshape(-1)
     ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
                            None if scale is None else scale[idx], None, None if up is None else up[idx],
                            None if rd is None else rd[idx])
