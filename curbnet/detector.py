@@ -221,6 +221,8 @@ class CurbDetector:
         # optionally the features reject a step with the ground model's road on both sides
         # (features.road_both: a crown or a cross-slope change; off by default).
         raised = class_mask(labels, (GROUND, SIDEWALK)) if from_labels and cfg.features.raised_share > 0 else None
+        # A caller's sure road (the hybrid's CNN) takes the ground model's place in that test, at
+        # split.road_share: the network says where both sides are road, so a step there is no curb.
         feat_cfg, sure = cfg.features, None
         if road is not None and split is not None and not from_labels:
             feat_cfg, sure = replace(cfg.features, road_both=cfg.split.road_share), np.asarray(road, bool) & on_road
