@@ -110,6 +110,7 @@ def test_a_step_the_cnn_surely_calls_road_on_both_sides_is_no_curb():
     is sure everything is road leaves no crossing; one that knows the classes keeps the curbs; an
     unsure one changes nothing (the geometry decides)."""
     from curbnet import config as C
+    from curbnet.classes import ROAD as road
     from curbnet.detector import DetectorConfig
     from curbnet.hybrid import HybridDetector
     from curbnet.sim import simulate
@@ -118,11 +119,7 @@ def test_a_step_the_cnn_surely_calls_road_on_both_sides_is_no_curb():
     on = C.from_dict(DetectorConfig, d)
     d["split"]["road_confidence"] = 0.0
     off = C.from_dict(DetectorConfig, d)
-    scans = [s for s, _ in simulate("straight", 1, seed=5)]
-    scan = scans[0]
-
-
-    road = 4
+    scan, _ = next(iter(simulate("straight", 1, seed=5)))
     all_road = HybridDetector(on, predictor=_Stub(label=road, confidence=0.99))
     unsure = HybridDetector(on, predictor=_Stub(label=road, confidence=0.5))
     oracle = HybridDetector(on, predictor=_Oracle(confidence=0.99))

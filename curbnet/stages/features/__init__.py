@@ -110,7 +110,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     rd = None                                                   # (h*W,) bool, the road for features.road_both
     if up is None and cfg.road_both > 0:
         if road is not None:
-            rd = np.ascontiguousarray(road[rows]).reshape(-1)
+            rd = road[rows].reshape(-1)
         elif drivable is not None:
             rd = road_beyond(drivable[rows]).reshape(-1)
     ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
