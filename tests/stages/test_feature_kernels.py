@@ -207,11 +207,17 @@ def test_line_sums_and_thinning_match_numpy():
         b = np.floor(s / spacing)
         assert np.array_equal(K.thin_kernel(s, spacing), np.flatnonzero(np.concatenate([[True], b[1:] != b[:-1]])))
     # arc_tables: the ramp and two thinnings in one pass.
-    for a, b in ((0.08, 0.25), (0.0, 0.25), (1.0, 0.0)):
+    for a, b in ((0.08, 0.25), (0.0, 0.25), (1.0, 0.0), (0.0, 0.0)):
         ramp, thin_a, thin_b = K.arc_tables(s, a, b)
         assert np.array_equal(ramp, WindowEdges(s).ramp)
         for got, spacing in ((thin_a, a), (thin_b, b)):
             assert np.array_equal(got, K.thin_kernel(s, spacing) if spacing > 0 else np.zeros(0, np.int64))
+    for short in (s[:0], s[:1], s[:2]):                         # the first entry is written before the loop
+        for a, b in ((0.08, 0.25), (0.0, 0.25), (0.0, 0.0)):
+            ramp, thin_a, thin_b = K.arc_tables(short, a, b)
+            assert np.array_equal(ramp, WindowEdges(short).ramp)
+            for got, spacing in ((thin_a, a), (thin_b, b)):
+                assert np.array_equal(got, K.thin_kernel(short, spacing) if spacing > 0 else np.zeros(0, np.int64))
 
 
 @pytest.mark.parametrize("runs", ["wide", "short"])
@@ -441,3 +447,24 @@ def test_spread_candidates_match_unique():
                    (np.zeros(0, np.int64), np.zeros(0, np.int64))):
         got = K.spread_candidates(fr, fc, on_road, marked, SPREAD_ROWS, SPREAD_COLS)
         assert np.array_equal(got, spread_candidates_numpy(fr, fc, on_road, marked)) and got.dtype == np.int64
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_spread_reach_matches_a_kd_tree(seed):
+    # The feet within the ball, as scipy's cKDTree query (bounded) then d <= radius gave: random feet,
+    # candidates placed on the sphere's surface (a few ulps either side), duplicates, no feet at all.
+    from scipy.spatial import cKDTree
+    rng = np.random.default_rng(seed)
+    radius = 0.25
+    feet = rng.uniform(-3.0, 3.0, (300, 3)) * np.array([1.0, 1.0, 0.1])
+    feet[:20] = feet[20:40]                                         # repeated feet
+    way = rng.normal(size=(4000, 3))
+    way /= np.linalg.norm(way, axis=1, keepdims=True)
+    r = radius * (1.0 + rng.integers(-4, 5, 4000) * np.finfo(float).eps)
+    cand = np.concatenate([feet[rng.integers(0, 300, 4000)] + way * r[:, None], rng.uniform(-3.5, 3.5, (4000, 3))])
+    d = cKDTree(feet).query(cand, distance_upper_bound=radius * (1 + 1e-9))[0]
+    got = K.spread_reach(feet, cand, radius)
+    assert np.array_equal(got, d <= radius)
+    assert 0.2 < got[:4000].mean() < 0.9                            # the surface cases fall on both sides
+    assert not K.spread_reach(feet[:0], cand, radius).any()
+    assert K.spread_reach(feet, cand[:0], radius).shape == (0,)

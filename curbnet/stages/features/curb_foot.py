@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .kernels import find_feet_kernel, foot_points_kernel, spread_candidates
+from .kernels import find_feet_kernel, foot_points_kernel, spread_candidates, spread_reach
 
 if TYPE_CHECKING:
     from .config import FeatureConfig
@@ -136,14 +136,14 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
                              SPREAD_COLS)
     if cand.size == 0:
         return marked
-    from scipy.spatial import cKDTree
     # Height scaled so one ball holds both limits: within spread_m in XY and spread_dz in height.
     k = np.array([1.0, 1.0, cfg.spread_m / max(cfg.spread_dz, 1e-6)])
     flat = xyz.reshape(-1, 3)
-    d = cKDTree(flat[fr * w + fc].astype(np.float64) * k).query(
-        flat[cand].astype(np.float64) * k, distance_upper_bound=cfg.spread_m * (1 + 1e-9))[0]   # (C,) inf beyond
+    # (C,) bool, some foot within the ball (a KD-tree's answer, kernels.spread_reach: faster for few feet)
+    near = spread_reach(flat[fr * w + fc].astype(np.float64) * k, flat[cand].astype(np.float64) * k,
+                        float(cfg.spread_m))
     out = marked.copy()
-    out.reshape(-1)[cand[d <= cfg.spread_m]] = True
+    out.reshape(-1)[cand[near]] = True
     return out
 
 

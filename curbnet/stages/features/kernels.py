@@ -193,30 +193,54 @@ def thin_kernel(s: np.ndarray, spacing: float) -> np.ndarray:
 @njit(cache=True)
 def arc_tables(s: np.ndarray, spacing_a: float, spacing_b: float):
     """From sorted arc s (M,) m, in one pass: the ramp s + i 1e-9 (M,) m (line_windows.WindowEdges)
-    and thin_kernel(s, spacing) for two spacings (m; 0 or less: empty), (R_a,) and (R_b,) entries."""
+    and thin_kernel(s, spacing) for two spacings (m; 0 or less: empty), (R_a,) and (R_b,) entries.
+
+    Branch-free: each entry is written at the next free slot, which advances only where a new bin
+    starts. A new bin every few entries is a branch no predictor learns: with an `if` the pass took
+    4.3 ms on the KITTI frame's 78k ring entries, without it 1.7 ms (rings and columns, median).
+    """
     m = s.shape[0]
     ramp = np.empty(m)
-    out_a = np.empty(m if spacing_a > 0 else 0, dtype=np.int64)
-    out_b = np.empty(m if spacing_b > 0 else 0, dtype=np.int64)
+    do_a, do_b = spacing_a > 0, spacing_b > 0
+    out_a = np.empty(m if do_a else 0, dtype=np.int64)
+    out_b = np.empty(m if do_b else 0, dtype=np.int64)
+    if m == 0:
+        return ramp, out_a, out_b
+    ramp[0] = s[0] + 0.0 * 1e-9
     na = nb = 0
-    prev_a = prev_b = 0.0
-    for i in range(m):
-        ramp[i] = s[i] + float(i) * 1e-9                        # as s + np.arange(m) * 1e-9
-        if spacing_a > 0:
-            na, prev_a = _thin_step(s[i], spacing_a, i, prev_a, out_a, na)
-        if spacing_b > 0:
-            nb, prev_b = _thin_step(s[i], spacing_b, i, prev_b, out_b, nb)
+    if do_a:
+        out_a[0] = 0
+        na = 1
+    if do_b:
+        out_b[0] = 0
+        nb = 1
+    prev_a = math.floor(s[0] / spacing_a) if do_a else 0.0
+    prev_b = math.floor(s[0] / spacing_b) if do_b else 0.0
+    if do_a and do_b:
+        for i in range(1, m):
+            ramp[i] = s[i] + float(i) * 1e-9                    # as s + np.arange(m) * 1e-9
+            ba = math.floor(s[i] / spacing_a)
+            bb = math.floor(s[i] / spacing_b)
+            out_a[na] = i                                       # kept when its bin floor(s_i / spacing) is new
+            out_b[nb] = i
+            na += ba != prev_a
+            nb += bb != prev_b
+            prev_a, prev_b = ba, bb
+    elif do_a or do_b:
+        spacing = spacing_a if do_a else spacing_b
+        out = out_a if do_a else out_b
+        n, prev = 1, prev_a if do_a else prev_b
+        for i in range(1, m):
+            ramp[i] = s[i] + float(i) * 1e-9
+            b = math.floor(s[i] / spacing)
+            out[n] = i
+            n += b != prev
+            prev = b
+        na, nb = (n, 0) if do_a else (0, n)
+    else:
+        for i in range(1, m):
+            ramp[i] = s[i] + float(i) * 1e-9
     return ramp, out_a[:na], out_b[:nb]
-
-
-@njit(inline="always")
-def _thin_step(si: float, spacing: float, i: int, prev: float, out: np.ndarray, n: int) -> tuple[int, float]:
-    """thin_kernel's step at entry i: kept (out[n] = i) when its bin floor(s_i / spacing) is new."""
-    b = math.floor(si / spacing)
-    if i == 0 or b != prev:
-        out[n] = i
-        n += 1
-    return n, b
 
 
 @njit(cache=True)
@@ -504,6 +528,42 @@ def spread_candidates(fr: np.ndarray, fc: np.ndarray, on_road: np.ndarray, marke
             if near[r, c] and on_road[r, c] and not marked[r, c]:
                 out[n] = r * w + c
                 n += 1
+    return out
+
+
+@njit(cache=True)
+def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarray:
+    """(C,) bool: some point of feet (F, 3) float64 lies within radius (m) of each point of cand (C, 3)
+    float64, both in curb_foot.spread_cells' scaled metres. What scipy's cKDTree nearest-neighbour
+    query followed by `d <= radius` gave, with its arithmetic (d^2 = (0 + dx^2) + dy^2 + dz^2, then
+    sqrt): the feet sorted by x, each candidate's search is cut to the feet within radius in x.
+
+    cKDTree took 3.8 ms for the KITTI frame's 351 feet and 4369 candidates (about 0.9 us a query),
+    this 0.1 ms.
+    """
+    n_c = cand.shape[0]
+    out = np.zeros(n_c, dtype=np.bool_)
+    n_f = feet.shape[0]
+    if n_f == 0:
+        return out
+    order = np.argsort(feet[:, 0], kind="mergesort")
+    fx = feet[order, 0].copy()
+    fy = feet[order, 1].copy()
+    fz = feet[order, 2].copy()
+    reach = radius * (1.0 + 1e-6) + 1e-12                      # m, a generous cut: |dx| <= d
+    for k in range(n_c):
+        cx, cy, cz = cand[k, 0], cand[k, 1], cand[k, 2]
+        j = np.searchsorted(fx, cx - reach)
+        while j < n_f and fx[j] <= cx + reach:
+            dx, dy, dz = cx - fx[j], cy - fy[j], cz - fz[j]
+            d2 = 0.0
+            d2 += dx * dx
+            d2 += dy * dy
+            d2 += dz * dz
+            if math.sqrt(d2) <= radius:
+                out[k] = True
+                break
+            j += 1
     return out
 
 
