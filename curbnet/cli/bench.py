@@ -16,7 +16,7 @@ from ..errors import CurbnetInputError
 from ..io import load_sequence
 from ..runner import GEOMETRIC_EXCLUDES, make_detector, median_ms
 from .args import non_negative_int, positive_int
-from .detect import SENSOR_HELP, THREADS_HELP
+from .detect import SENSOR_HELP, THREADS_HELP, default_threads
 
 
 def add_parser(sub) -> None:
@@ -28,7 +28,7 @@ def add_parser(sub) -> None:
     b.add_argument("--labels", choices=("gt", "model"), default="gt",
                    help="gt: the geometric stages alone; model: the whole hybrid (CNN + geometric)")
     b.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model")
-    b.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
+    b.add_argument("--threads", type=positive_int, default=None, help=THREADS_HELP)
     b.add_argument("--sensor", default=None, help=SENSOR_HELP)
     b.set_defaults(func=run)
 
@@ -40,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
     if args.labels == "gt" and any(s.labels is None for s in scans):
         raise CurbnetInputError(args.data, "bench --labels gt needs labelled frames")
     n = args.frames or len(scans)
-    det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
+    threads = args.threads or default_threads()
+    det = make_detector(args.labels, cfg, args.checkpoint, threads)
     timings: list[dict[str, float]] = []
     dt = float(np.median(np.diff([s.timestamp for s in scans]))) if len(scans) > 1 else 0.1
     t_start = None
@@ -55,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t_start
     med = median_ms(timings)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-    print(f"curbnet bench: {n} frames of {args.data}, labels {args.labels}")
+    cnn = f", CNN on {threads} thread{'s' if threads > 1 else ''}" if args.labels == "model" else ""
+    print(f"curbnet bench: {n} frames of {args.data}, labels {args.labels}{cnn}")
     for k, v in med.items():
         print(f"  {k:14s} {v:8.2f} ms")
     print(f"  geometric stages exclude: {', '.join(GEOMETRIC_EXCLUDES)}")

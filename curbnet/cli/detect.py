@@ -3,6 +3,7 @@ curbnet.runner), or of many (OUT/<sequence>/ each, and OUT/run.json; see curbnet
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from .. import config as config_mod
@@ -16,8 +17,25 @@ from .args import positive_int
 
 SENSOR_HELP = ("sensor profile for KITTI .bin and plain .pcd/.ply input: pandar64, hdl64 or a profile YAML "
                "(default: hdl64 for .bin; for clouds sensor.yaml beside them, or one found from a ring field)")
-THREADS_HELP = ("torch threads for the CNN (1: as fast on an idle 2-core machine, and 2 threads stall when "
-                "another process shares the cores)")
+THREADS_HELP = ("threads for the CNN's forward (default: the cores this process may use, at most 2; 1 with --workers "
+                "or --scheduler; use 1 where other work keeps the cores busy)")
+MAX_DEFAULT_THREADS = 2   # the 2-core machine the speed targets are set on
+
+
+def default_threads(pooled: bool = False) -> int:
+    """The CNN's threads when --threads is not given: the cores this process may use, at most
+    MAX_DEFAULT_THREADS, and 1 for work spread over a process pool (its processes share the cores).
+
+    On the 2-core machine, ONNX Runtime's forward on PandaSet 002 took a median 50.9 ms with 2
+    threads against 76 ms with 1 (`curbnet bench --labels model`, 5 interleaved runs each, 2026-12-17).
+    """
+    if pooled:
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):   # not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(MAX_DEFAULT_THREADS, cores))
 
 
 def add_parser(sub) -> None:
@@ -32,7 +50,7 @@ def add_parser(sub) -> None:
                         "gt: the paper's mode, ground-truth labels")
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
-    p.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
+    p.add_argument("--threads", type=positive_int, default=None, help=THREADS_HELP)
     p.add_argument("--sensor", default=None, help=SENSOR_HELP)
     p.add_argument("--no-map", action="store_true",
                    help="skip OUT/map.png, the bird's-eye map of the run (world frame, from the poses)")
@@ -49,6 +67,8 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     one = len(args.data) == 1 and is_sequence(args.data[0])
+    if args.threads is None:
+        args.threads = default_threads(pooled=not one and (args.workers > 0 or args.scheduler is not None))
     # before the model loads; a many-sequence OUT is marked by its run.json, one sequence's by summary.json
     check_output_folder(args.out, args.data, RUN_MARKER if one else RUN_SUMMARY)
     if one:

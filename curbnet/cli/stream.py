@@ -18,7 +18,7 @@ from ..io.atomic import atomic_path
 from ..io.atomic import check_output_folder
 from ..runner import RUN_MARKER, detect_sequence, make_detector
 from .args import positive_int
-from .detect import THREADS_HELP
+from .detect import THREADS_HELP, default_threads
 
 
 def add_parser(sub) -> None:
@@ -37,7 +37,7 @@ def add_parser(sub) -> None:
     p.add_argument("--stream-config", type=Path, default=None,
                    help="stream config YAML: hazards, curb_map, publisher sections (curbnet.stream.sink.StreamConfig)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
-    p.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
+    p.add_argument("--threads", type=positive_int, default=None, help=THREADS_HELP)
     p.add_argument("--map", type=Path, default=None, metavar="PREV",
                    help="previous curb map (a curb_map.geojson): changes beyond the tolerance are published as map_change events")
     p.add_argument("--mcap", type=Path, default=None, metavar="FILE", help="also log the run to an MCAP file (Foxglove schemas)")
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     previous = read_map(args.map) if args.map is not None else None
     cfg = config_mod.load(DetectorConfig, args.config)
     seq = load_sequence(args.data)
-    det = make_detector(args.labels, cfg, args.checkpoint, args.threads)
+    det = make_detector(args.labels, cfg, args.checkpoint, args.threads or default_threads())
     collector = None
     if args.bench is not None:
         from ..stream.bench import ExternalCollector
