@@ -26,8 +26,9 @@ def default_threads(pooled: bool = False) -> int:
     """The CNN's threads when --threads is not given: the cores this process may use, at most
     MAX_DEFAULT_THREADS, and 1 for work spread over a process pool (its processes share the cores).
 
-    On the 2-core machine, ONNX Runtime's forward on PandaSet 002 took a median 50.9 ms with 2
-    threads against 76 ms with 1 (`curbnet bench --labels model`, 5 interleaved runs each, 2026-12-17).
+    On the 2-core machine, a PandaSet 002 frame took a median 93.1 ms in all with 2 threads (the
+    CNN 48.1 ms) against 125.0 ms with 1 (CNN 75.2 ms; `curbnet bench --labels model`, 8
+    interleaved runs each, 2026-12-17).
     """
     if pooled:
         return 1

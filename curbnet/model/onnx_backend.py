@@ -102,6 +102,13 @@ class OrtNet:
         so.inter_op_num_threads = 1
         so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         so.log_severity_level = 3                     # warnings about unused initializers are not the user's
+        if threads > 1:
+            # The pool's threads sleep when a run ends instead of spinning for work: the stages after
+            # the CNN run on the caller's thread, and a spinning worker on the other core (a
+            # hyperthread sibling here) slowed them. PandaSet 002, `curbnet bench --labels model`,
+            # 2 threads, 8 interleaved runs each: total 104.8 ms spinning, 93.1 ms not (CNN 50.9 / 48.1,
+            # features 14.6 / 13.2 ms); 1 thread 125.0 ms.
+            so.add_session_config_entry("session.intra_op.allow_spinning", "0")
         src = model if isinstance(model, bytes) else str(model)
         try:
             self.session = ort.InferenceSession(src, so, providers=["CPUExecutionProvider"])
