@@ -196,8 +196,8 @@ def arc_tables(s: np.ndarray, spacing_a: float, spacing_b: float):
     and thin_kernel(s, spacing) for two spacings (m; 0 or less: empty), (R_a,) and (R_b,) entries.
 
     Branch-free: each entry is written at the next free slot, which advances only where a new bin
-    starts. A new bin every few entries is a branch no predictor learns: with an `if` the pass took
-    4.3 ms on the KITTI frame's 78k ring entries, without it 1.7 ms (rings and columns, median).
+    starts. A new bin every few entries is a branch no predictor learns: on 78k sorted entries (as
+    many as the KITTI frame's rings) the pass took 4.3 ms with an `if`, 1.3 ms without (median of 20).
     """
     m = s.shape[0]
     ramp = np.empty(m)
@@ -538,8 +538,8 @@ def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarra
     query followed by `d <= radius` gave, with its arithmetic (d^2 = (0 + dx^2) + dy^2 + dz^2, then
     sqrt): the feet sorted by x, each candidate's search is cut to the feet within radius in x.
 
-    cKDTree took 3.8 ms for the KITTI frame's 351 feet and 4369 candidates (about 0.9 us a query),
-    this 0.1 ms.
+    On the KITTI frame's 351 feet and 4369 candidates, cKDTree's query took 3.8-4.0 ms (about 0.9 us
+    a query), this 0.65 ms (both measured while another job shared the machine).
     """
     n_c = cand.shape[0]
     out = np.zeros(n_c, dtype=np.bool_)
