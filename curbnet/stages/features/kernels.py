@@ -195,52 +195,33 @@ def arc_tables(s: np.ndarray, spacing_a: float, spacing_b: float):
     """From sorted arc s (M,) m, in one pass: the ramp s + i 1e-9 (M,) m (line_windows.WindowEdges)
     and thin_kernel(s, spacing) for two spacings (m; 0 or less: empty), (R_a,) and (R_b,) entries.
 
-    Branch-free: each entry is written at the next free slot, which advances only where a new bin
-    starts. A new bin every few entries is a branch no predictor learns: on 78k sorted entries (as
-    many as the KITTI frame's rings) the pass took 4.3 ms with an `if`, 1.3 ms without (median of 20).
+    Branch-free (_thin_step): a new bin every few entries is a branch no predictor learns. On 78k
+    sorted entries (as many as the KITTI frame's rings) the pass took 4.3 ms with an `if`, 1.3 ms
+    without (median of 20).
     """
     m = s.shape[0]
     ramp = np.empty(m)
     do_a, do_b = spacing_a > 0, spacing_b > 0
     out_a = np.empty(m if do_a else 0, dtype=np.int64)
     out_b = np.empty(m if do_b else 0, dtype=np.int64)
-    if m == 0:
-        return ramp, out_a, out_b
-    ramp[0] = s[0] + 0.0 * 1e-9
     na = nb = 0
-    if do_a:
-        out_a[0] = 0
-        na = 1
-    if do_b:
-        out_b[0] = 0
-        nb = 1
-    prev_a = math.floor(s[0] / spacing_a) if do_a else 0.0
-    prev_b = math.floor(s[0] / spacing_b) if do_b else 0.0
-    if do_a and do_b:
-        for i in range(1, m):
-            ramp[i] = s[i] + float(i) * 1e-9                    # as s + np.arange(m) * 1e-9
-            ba = math.floor(s[i] / spacing_a)
-            bb = math.floor(s[i] / spacing_b)
-            out_a[na] = i                                       # kept when its bin floor(s_i / spacing) is new
-            out_b[nb] = i
-            na += ba != prev_a
-            nb += bb != prev_b
-            prev_a, prev_b = ba, bb
-    elif do_a or do_b:
-        spacing = spacing_a if do_a else spacing_b
-        out = out_a if do_a else out_b
-        n, prev = 1, prev_a if do_a else prev_b
-        for i in range(1, m):
-            ramp[i] = s[i] + float(i) * 1e-9
-            b = math.floor(s[i] / spacing)
-            out[n] = i
-            n += b != prev
-            prev = b
-        na, nb = (n, 0) if do_a else (0, n)
-    else:
-        for i in range(1, m):
-            ramp[i] = s[i] + float(i) * 1e-9
+    prev_a = prev_b = -math.inf                                 # no bin yet: the first entry starts one
+    for i in range(m):
+        ramp[i] = s[i] + float(i) * 1e-9                        # as s + np.arange(m) * 1e-9
+        if do_a:
+            na, prev_a = _thin_step(s[i], spacing_a, i, prev_a, out_a, na)
+        if do_b:
+            nb, prev_b = _thin_step(s[i], spacing_b, i, prev_b, out_b, nb)
     return ramp, out_a[:na], out_b[:nb]
+
+
+@njit(inline="always")
+def _thin_step(si: float, spacing: float, i: int, prev: float, out: np.ndarray, n: int) -> tuple[int, float]:
+    """thin_kernel's step at entry i: i is written at the next free slot out[n], which is taken
+    (n advances) only when its bin floor(s_i / spacing) is new. n <= i, so the slot exists."""
+    b = math.floor(si / spacing)
+    out[n] = i
+    return n + (b != prev), b
 
 
 @njit(cache=True)
