@@ -19,6 +19,7 @@ from .heap import retain_freed_memory
 from .stages.features import FeatureConfig, curb_features
 from .classes import GROUND, SIDEWALK
 from .stages.fitting import FitConfig, curve_band, fit_covariance, innermost, left_of, ransac_quadratic
+from .stages.memory import CurbMemory, near_points
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
 from .stages.road_angles import RoadAnglesConfig, count_ahead_behind, forward_rear, road_angles
@@ -54,11 +55,16 @@ class DetectorConfig:
     column_fit_weight: float = 0.2 # 1, weight of a foot found along a column (across the rings) in the fits
     support_m: float = 0.15        # m, a tracked side without a fit is supported by this frame's
     support_points: int = 3        # candidates this close to its predicted curve, at least this many
+    memory_frames: int = 0         # frames, the on-road cells within memory_m (XY) and memory_dz (height) of
+    memory_m: float = 0.075        # m, the curb points found in the last this many frames (moved by the ego
+    memory_dz: float = 0.3         # m, motion) are curb too (stages.memory; 0: off; the fits never see them)
 
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
         require(self.queue_hold_frames >= self.queue_frames, "detector", "queue_hold_frames >= queue_frames")
-        require_non_negative(self, "detector", "fit_band_m", "support_m", "support_points", "queue_hold_m")
+        require_non_negative(self, "detector", "fit_band_m", "support_m", "support_points", "queue_hold_m",
+                             "memory_frames")
+        require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
 
 
 @dataclass
@@ -143,6 +149,7 @@ class CurbDetector:
         self.prev_time: float | None = None
         self.motion = np.eye(4)  # (4, 4) last current->previous motion, the next ICP's start
         self.queue = CandidateQueue(self.config.queue_frames, self.config.queue_hold_frames, self.config.queue_hold_m)   # recent frames' candidates, this frame's coordinates
+        self.memory = CurbMemory(self.config.memory_frames)   # recent frames' curb points, this frame's coordinates
         self.tracker.reset()
         self.ground.reset()
 
@@ -274,6 +281,13 @@ class CurbDetector:
             curb = curb | self._near_fits(scan.xyz, on_road, fits, inliers)
         lap("fitting")
 
+        if cfg.memory_frames > 0:
+            # This frame's own finds are remembered, never what the memory marks (stages.memory).
+            remembered = near_points(scan.xyz, on_road & ~curb, self.memory.points(), cfg.memory_m, cfg.memory_dz)
+            self.memory.add(cell_points(scan.xyz, curb))
+            curb = curb | remembered
+        lap("memory")
+
         # The crossings off both side fits are the other curbs of the scene.
         off = ~(on_fit(feat.cross_xy, fits["left"], span["left"], cfg.segments.off_fit_m)
                 | on_fit(feat.cross_xy, fits["right"], span["right"], cfg.segments.off_fit_m))
@@ -335,7 +349,9 @@ class CurbDetector:
         self.prev_pose = np.asarray(scan.pose, dtype=np.float64)
         if not ok:
             self.queue.clear()
+            self.memory.clear()
             return
         back = np.linalg.inv(self.motion)      # (4, 4) previous frame -> current frame
         self.tracker.move(back)
         self.queue.move(back)
+        self.memory.move(back)

@@ -1,0 +1,74 @@
+import numpy as np
+from scipy.spatial import cKDTree
+
+from curbnet.detector import CurbDetector, DetectorConfig
+from curbnet.stages.memory import CurbMemory, near_points
+from curbnet.stages.roi import roi_mask, split_from_labels
+from synthetic_scan import straight_sequence
+
+
+def _brute(xyz, cells, points, radius, dz):
+    """What near_points computes, by a KD-tree over every cell (no grid)."""
+    k = np.array([1.0, 1.0, radius / dz])
+    d, _ = cKDTree(points * k).query(xyz.reshape(-1, 3).astype(np.float64) * k)
+    return (d <= radius).reshape(cells.shape) & cells
+
+
+def test_near_points_matches_a_kd_tree():
+    rng = np.random.default_rng(0)
+    xyz = rng.uniform([-30, -30, -2], [30, 30, 0.5], (40, 300, 3)).astype(np.float32)
+    cells = rng.random((40, 300)) < 0.7
+    # Points near some cells (within and just outside the limits) and far from any.
+    pick = xyz.reshape(-1, 3)[rng.choice(xyz.size // 3, 400, replace=False)].astype(np.float64)
+    points = np.concatenate([pick + rng.normal(0, 0.06, pick.shape) * [1, 1, 3], rng.uniform(-60, 60, (50, 3))])
+    for radius, dz in ((0.075, 0.3), (0.2, 0.05), (1.5, 1.0)):   # the last: radius beyond the grid's square
+        got = near_points(xyz, cells, points, radius, dz)
+        want = _brute(xyz, cells, points, radius, dz)
+        assert got.sum() > 10 and np.array_equal(got, want), (radius, dz)
+
+
+def test_near_points_without_points_or_cells_marks_nothing():
+    xyz = np.zeros((4, 5, 3), np.float32)
+    assert not near_points(xyz, np.ones((4, 5), bool), np.zeros((0, 3)), 0.1, 0.3).any()
+    assert not near_points(xyz, np.zeros((4, 5), bool), np.zeros((3, 3)), 0.1, 0.3).any()
+
+
+def test_memory_keeps_the_latest_frames_moved_into_the_current_one():
+    m = CurbMemory(2)
+    back = np.eye(4)
+    back[0, 3] = -1.0                       # the ego drove 1 m forward
+    for i in range(4):
+        m.move(back)
+        m.add(np.array([[10.0, float(i), 0.0]]))
+    p = m.points()
+    assert len(m) == 2 and np.array_equal(p[:, 1], [2.0, 3.0])
+    assert np.array_equal(p[:, 0], [9.0, 10.0])   # the older one moved by one more frame
+    m.clear()
+    assert len(m) == 0 and m.points().shape == (0, 3)
+    off = CurbMemory(0)
+    off.add(np.ones((3, 3)))
+    assert len(off) == 0
+
+
+def test_the_detector_marks_what_it_found_before_and_its_fits_do_not_change():
+    """A curb seen in the last frames marks this frame's cells near it; fits and tracks are as without memory."""
+    on = CurbDetector(DetectorConfig(memory_frames=3, memory_m=0.1))
+    off = CurbDetector()
+    seen = 0
+    for k, scan in enumerate(straight_sequence(5, noise=0.01)):
+        before = on.memory.points()
+        a, b = on.process(scan), off.process(scan)
+        for side in ("left", "right", "left_tracked", "right_tracked"):
+            assert np.array_equal(getattr(a, side), getattr(b, side), equal_nan=True)
+        assert (b.curb <= a.curb).all()
+        # The added cells are exactly the on-road cells within reach of a remembered point (moved
+        # into this frame by the registered motion).
+        added = a.curb & ~b.curb
+        back = np.linalg.inv(on.motion)
+        on_road = split_from_labels(scan.labels, roi_mask(scan.xyz, scan.valid, on.config.roi)).on_road
+        want = near_points(scan.xyz, on_road & ~b.curb, before @ back[:3, :3].T + back[:3, 3], 0.1, 0.3)
+        assert np.array_equal(added, want)
+        seen += int(added.sum())
+        # Only the frame's own finds are remembered, not what the memory marked.
+        assert np.array_equal(on.memory.points()[-int(b.curb.sum()):], scan.xyz[b.curb].astype(np.float64))
+    assert seen > 0
