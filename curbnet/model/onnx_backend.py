@@ -29,8 +29,10 @@ DIGEST_KEY = "curbnet_weights_digest"
 
 
 def weights_digest(net: nn.Module) -> str:
-    """sha256 (hex, 16 chars) of a model's state dict, keys and values in order (BatchNorm folded or
-    not: digest the form you export)."""
+    """sha256 (hex, 16 chars) of a model's state dict, keys and values in order. Digest the weights as
+    trained (the checkpoint's, BatchNorm not folded): folding is arithmetic whose last bit depends on
+    the CPU's SIMD (measured: the shipped export's folded digest did not match on an AMD EPYC with
+    AVX2, so the predictor silently fell back to torch there)."""
     h = hashlib.sha256()
     for k, v in net.state_dict().items():
         h.update(k.encode())
@@ -49,13 +51,15 @@ class _CellMajor(nn.Module):
         return self.net(x.permute(0, 3, 1, 2)).permute(0, 2, 3, 1)
 
 
-def export(net: RangeNet, path: str | Path | None = None) -> bytes:
-    """The ONNX bytes of a RangeNet (BatchNorm folded, eval), with its weights digest; written
+def export(net: RangeNet, path: str | Path | None = None, digest: str | None = None) -> bytes:
+    """The ONNX bytes of a RangeNet (BatchNorm folded, eval), with the digest of the weights as given
+    (`weights_digest`: pass the checkpoint's model, not a folded one, or give `digest`); written
     atomically to `path` if given. Needs the `onnx` package (torch's exporter imports it)."""
     try:
         import onnx
     except ImportError:
         raise CurbnetInputError("onnx export", "needs the onnx package (pip install onnx==1.23.2)") from None
+    digest = weights_digest(net) if digest is None else digest
     net = fuse_bn(copy.deepcopy(net).eval())
     buf = io.BytesIO()
     x = torch.zeros(1, 8, 64, net.downs[0][0][0].in_channels)   # (1, h, W, C) example
@@ -66,7 +70,7 @@ def export(net: RangeNet, path: str | Path | None = None) -> bytes:
                           dynamo=False, opset_version=17)
     model = onnx.load_from_string(buf.getvalue())
     entry = model.metadata_props.add()
-    entry.key, entry.value = DIGEST_KEY, weights_digest(net)
+    entry.key, entry.value = DIGEST_KEY, digest
     data = model.SerializeToString()
     if path is not None:
         from ..io.atomic import atomic_path
@@ -139,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     model, _, _ = load_checkpoint(a.checkpoint)
     out = Path(a.out) if a.out else onnx_path(a.checkpoint)
     export(model, out)
-    print(f"wrote {out} (weights {weights_digest(fuse_bn(model.eval()))})")
+    print(f"wrote {out} (weights {weights_digest(model)})")
     return 0
 
 

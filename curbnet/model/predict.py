@@ -88,6 +88,8 @@ class LabelPredictor:
             raise CurbnetInputError("predictor", f"precision must be one of {PRECISIONS}, got {precision!r}")
         if threads is not None and threads < 1:
             raise CurbnetInputError("predictor", f"threads must be >= 1 or None, got {threads}")
+        from . import onnx_backend
+        self.weights_digest = onnx_backend.weights_digest(model)   # of the weights as trained (not folded)
         self.model = fuse_bn(model.eval()).to(memory_format=torch.channels_last)  # the reference forward
         self.stats = stats
         self.calibration = (float(calibration[0]), float(calibration[1]))   # curb: sigmoid(a * logit + b)
@@ -114,13 +116,12 @@ class LabelPredictor:
         if backend == "onnxruntime" and not onnx_backend.available():
             raise CurbnetInputError("predictor", "backend onnxruntime needs onnxruntime (pip install onnxruntime==1.31.1)")
         threads = self.threads or torch.get_num_threads()
-        want = onnx_backend.weights_digest(self.model)
         net = onnx_backend.OrtNet(onnx_model, threads) if onnx_model is not None else None
-        if net is not None and net.digest == want:
+        if net is not None and net.digest == self.weights_digest:
             return net
         if backend == "auto":   # an export of other weights (a retrained checkpoint): torch, never a stale model
             return None
-        return onnx_backend.OrtNet(onnx_backend.export(self.model), threads)
+        return onnx_backend.OrtNet(onnx_backend.export(self.model, digest=self.weights_digest), threads)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, **kwargs) -> "LabelPredictor":

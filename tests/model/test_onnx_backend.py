@@ -9,7 +9,7 @@ pytest.importorskip("onnxruntime")
 
 from curbnet.errors import CurbnetInputError
 from curbnet.model import LabelPredictor, ModelConfig
-from curbnet.model.checkpoint import save_checkpoint
+from curbnet.model.checkpoint import load_checkpoint, save_checkpoint
 from curbnet.model.inputs import CHANNELS, NormStats
 from curbnet.model.onnx_backend import OrtNet, onnx_path, weights_digest
 from curbnet.model.predict import DEFAULT_CHECKPOINT
@@ -50,7 +50,7 @@ def test_stale_export_falls_back_to_torch_and_export_round_trips(tmp_path):
     onnx_backend.main([str(path)])
     assert LabelPredictor.from_checkpoint(path, precision="fp32").backend == "onnxruntime"
     net = OrtNet(onnx_path(path))
-    assert net.digest == weights_digest(pred.model)
+    assert net.digest == pred.weights_digest == weights_digest(load_checkpoint(path)[0])
     x = torch.randn(1, 6, 5, 32)
     np.testing.assert_allclose(net(x).numpy(), pred.model(x)[0].permute(1, 2, 0).detach().numpy(), atol=1e-4)
     other = tiny_checkpoint(tmp_path, 1)                                 # other weights, the old export beside them

@@ -4,6 +4,13 @@
 arrays of every OUT/<frame>.npz (array bytes, dtype and shape: zip timestamps do not count).
 Run this file to (re)record `detect_digests.json`; a behaviour change that is meant must say so in
 its commit, with the new digests.
+
+The digests are kept per CPU kind (`cpu_kind`): NumPy picks its SIMD loops (and OpenBLAS its
+kernels) by the CPU at run time, and a sum or a solve in another order differs in the last bit,
+which the next frames carry on (registration, queue, fits). Measured: 97e7d2b's digests, recorded
+on an Intel host, differ on an AMD EPYC (AVX2) from frame 003 of the simulated sequence on, with
+no code changed. Running this file replaces the current CPU kind's record and keeps the others
+only when `--keep-others` is given (a behaviour change invalidates every kind's record).
 """
 from __future__ import annotations
 
@@ -21,6 +28,20 @@ HERE = Path(__file__).resolve().parent
 RECORD = HERE / "detect_digests.json"
 PANDASET_FRAMES = 20              # the first 20 frames of PandaSet 002
 SIM = ("intersection", 12, 7)     # scenario, frames, seed
+
+
+def cpu_kind() -> str:
+    """The CPU's vendor and model name and the SIMD levels NumPy found: what decides the last bit."""
+    info = {}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            info.setdefault(key.strip(), value.strip())
+    except OSError:
+        pass
+    from numpy._core._multiarray_umath import __cpu_features__ as features
+    simd = ",".join(k for k in ("AVX2", "FMA3", "AVX512F", "AVX512_SKX", "AVX512_ICL", "AVX512_SPR") if features.get(k))
+    return f"{info.get('vendor_id', '?')} {info.get('model name', '?')} [{simd}]"
 
 
 def npz_digest(path: Path) -> str:
@@ -78,7 +99,9 @@ def record(pandaset_root: Path) -> dict:
 
 
 if __name__ == "__main__":
-    root = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE.parents[1].parent / "shared" / "data" / "pandaset" / "002"
-    rec = record(root)
-    RECORD.write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
-    print(f"recorded {sum(len(v) for v in rec.values())} frame digests -> {RECORD}")
+    args = [a for a in sys.argv[1:] if a != "--keep-others"]
+    root = Path(args[0]) if args else HERE.parents[1].parent / "shared" / "data" / "pandaset" / "002"
+    kinds = json.loads(RECORD.read_text()) if "--keep-others" in sys.argv and RECORD.is_file() else {}
+    kinds[cpu_kind()] = record(root)
+    RECORD.write_text(json.dumps(kinds, indent=1, sort_keys=True) + "\n")
+    print(f"recorded {sum(len(v) for v in kinds[cpu_kind()].values())} frame digests for {cpu_kind()} -> {RECORD}")

@@ -10,12 +10,17 @@ import json
 
 import pytest
 
-from digests import RECORD, detect_digests, pandaset_subset, sim_sequence
+from digests import RECORD, cpu_kind, detect_digests, pandaset_subset, sim_sequence
 
 
 @pytest.fixture(scope="module")
 def recorded() -> dict:
-    return json.loads(RECORD.read_text())
+    """This CPU kind's digests (digests.py: the last bit depends on the CPU's SIMD and BLAS kernels)."""
+    kinds = json.loads(RECORD.read_text())
+    if cpu_kind() not in kinds:
+        pytest.skip(f"no digests recorded for this CPU kind ({cpu_kind()}; recorded: {', '.join(sorted(kinds))}): "
+                    "run `python tests/regression/digests.py --keep-others` on a commit whose outputs are known good")
+    return kinds[cpu_kind()]
 
 
 def test_simulated_sequence_outputs_unchanged(recorded, tmp_path):
