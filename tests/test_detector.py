@@ -288,5 +288,8 @@ def test_cli_detect_and_bench_on_an_organized_folder(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["detect", str(data), "--out", str(tmp_path / "o2"), "--checkpoint", str(tmp_path / "none.pt")]) == 2
     assert "none.pt" in capsys.readouterr().err and not (tmp_path / "o2").exists()
-    assert cli.main(["bench", str(data), "--frames", "4", "--warmup", "1"]) == 0
-    assert "peak RSS" in capsys.readouterr().out
+    assert cli.main(["bench", str(data), "--frames", "4", "--warmup", "1", "--labels", "model"]) == 0
+    printed = capsys.readouterr().out
+    # The shipped export is paired with the shipped weights on any CPU (its digest is of the weights
+    # as trained), so the hybrid's CNN runs on ONNX Runtime, and bench says so.
+    assert "peak RSS" in printed and "(onnxruntime)" in printed

@@ -56,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t_start
     med = median_ms(timings)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-    cnn = f", CNN on {threads} thread{'s' if threads > 1 else ''}" if args.labels == "model" else ""
+    backend = getattr(getattr(det, "predictor", None), "backend", "?")   # onnxruntime, or torch
+    cnn = f", CNN on {threads} thread{'s' if threads > 1 else ''} ({backend})" if args.labels == "model" else ""
     print(f"curbnet bench: {n} frames of {args.data}, labels {args.labels}{cnn}")
     for k, v in med.items():
         print(f"  {k:14s} {v:8.2f} ms")
