@@ -170,6 +170,6 @@ fit_band_m: 0.15  # m, on-road cells this close (in y) to a fitted curb, within 
 column_fit_weight: 0.2  # 1, weight of a foot found along a column (across the rings) in the fits
 support_m: 0.15  # m, a tracked side without a fit is supported by this frame's candidates this close to its predicted curve...
 support_points: 3  # ...at least this many
-memory_frames: 0  # frames, the on-road cells near the curb points found in the last this many frames (moved by the ego motion) are curb too (stages/memory.py; 0: off)
+memory_frames: 5  # frames, the on-road cells near the curb points found in the last this many frames (moved by the ego motion) are curb too (stages/memory.py; 0: off)
 memory_m: 0.075  # m, ...within this (XY)...
 memory_dz: 0.3  # m, ...and this height of one

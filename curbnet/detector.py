@@ -55,9 +55,10 @@ class DetectorConfig:
     column_fit_weight: float = 0.2 # 1, weight of a foot found along a column (across the rings) in the fits
     support_m: float = 0.15        # m, a tracked side without a fit is supported by this frame's
     support_points: int = 3        # candidates this close to its predicted curve, at least this many
-    memory_frames: int = 0         # frames, the on-road cells within memory_m (XY) and memory_dz (height) of
+    memory_frames: int = 5         # frames, the on-road cells within memory_m (XY) and memory_dz (height) of
     memory_m: float = 0.075        # m, the curb points found in the last this many frames (moved by the ego
-    memory_dz: float = 0.3         # m, motion) are curb too (stages.memory; 0: off; the fits never see them)
+    memory_dz: float = 0.3         # m, motion) are curb too (stages.memory; 0: off; the fits never see them;
+                                   # 5 / 0.075 chosen on 002 00-44 and the simulated tuning seeds)
 
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")

@@ -53,7 +53,7 @@ def test_memory_keeps_the_latest_frames_moved_into_the_current_one():
 def test_the_detector_marks_what_it_found_before_and_its_fits_do_not_change():
     """A curb seen in the last frames marks this frame's cells near it; fits and tracks are as without memory."""
     on = CurbDetector(DetectorConfig(memory_frames=3, memory_m=0.1))
-    off = CurbDetector()
+    off = CurbDetector(DetectorConfig(memory_frames=0))
     seen = 0
     for k, scan in enumerate(straight_sequence(5, noise=0.01)):
         before = on.memory.points()
