@@ -142,23 +142,34 @@ class SequenceTruth:
         self._tree = None
         return truth
 
-    def mark(self, scan: Scan, truth: np.ndarray | None = None) -> np.ndarray:
+    def mark(self, scan: Scan, truth: np.ndarray | None = None, upto: int | None = None) -> np.ndarray:
         """(H, W) bool, the frame's sequence truth: its own truth (given, or by the rule) and every
-        surface point near a gathered curb point."""
+        surface point near a gathered curb point.
+
+        upto : only the first `upto` gathered frames count (None: all). With `upto` = the frame's
+            index + 1 this is what the frame and the earlier ones showed: the part of the sequence
+            truth a causal detector could have seen as a curb (the full truth holds later frames too).
+        """
         from scipy.spatial import cKDTree
         own = curb_truth(scan, rule=self.frame_rule) if truth is None else truth
-        if self._tree is None:
-            pts = np.concatenate(self._points) if self._points else np.zeros((0, 3))
-            # Height scaled so one ball holds both limits: (dx^2 + dy^2 + (dz k)^2) <= near^2 with
-            # k = near / dz, i.e. within near_m XY and dz_m in height.
-            self._tree = cKDTree(pts * [1.0, 1.0, self.rule.near_m / self.rule.dz_m]) if len(pts) else None
+        # Height scaled so one ball holds both limits: (dx^2 + dy^2 + (dz k)^2) <= near^2 with
+        # k = near / dz, i.e. within near_m XY and dz_m in height.
+        k = [1.0, 1.0, self.rule.near_m / self.rule.dz_m]
+        if upto is not None:
+            pts = np.concatenate(self._points[:upto]) if upto > 0 and self._points else np.zeros((0, 3))
+            tree = cKDTree(pts * k) if len(pts) else None
+        else:
+            if self._tree is None:
+                pts = np.concatenate(self._points) if self._points else np.zeros((0, 3))
+                self._tree = cKDTree(pts * k) if len(pts) else None
+            tree = self._tree
         out = own.copy()
-        if self._tree is None:
+        if tree is None:
             return out
         surface = scan.valid & np.isin(scan.labels, DRIVABLE_IDS + tuple(self.frame_rule.raised_ids))
         surface &= np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= self.frame_rule.max_range_m
-        q = _world(scan, surface) * [1.0, 1.0, self.rule.near_m / self.rule.dz_m]
-        d = self._tree.query(q, distance_upper_bound=self.rule.near_m * (1 + 1e-9))[0]   # (n,) inf beyond
+        q = _world(scan, surface) * k
+        d = tree.query(q, distance_upper_bound=self.rule.near_m * (1 + 1e-9))[0]   # (n,) inf beyond
         out[surface] |= d <= self.rule.near_m
         return out
 

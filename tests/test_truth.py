@@ -90,3 +90,16 @@ def test_sequence_truth_marks_a_curb_other_frames_saw():
     # A frame whose points lie 1 m above the gathered curb (a bridge over it) gets nothing from it.
     above = _moved(step_scan(0.0), 2.0, dz=1.0)
     assert seq.mark(above).sum() == 0
+
+
+def test_sequence_truth_up_to_a_frame_holds_only_what_earlier_frames_saw():
+    from curbnet.truth import SequenceTruth
+    flush = _moved(step_scan(0.0), 2.0)         # sees no step of its own
+    seen = step_scan(0.15)                      # a later frame that sees the curb
+    seq = SequenceTruth()
+    for s in (flush, seen):
+        seq.add(s)
+    assert seq.mark(flush).sum() > 20                       # the whole sequence's truth
+    assert seq.mark(flush, upto=1).sum() == 0               # causal: nothing had been seen yet
+    assert np.array_equal(seq.mark(flush, upto=2), seq.mark(flush))
+    assert np.array_equal(seq.mark(seen, upto=0), curb_truth(seen))

@@ -12,7 +12,8 @@ Rows (thresholds were chosen on the TUNING rows only):
 Columns: point precision / recall / F1 and tolerance precision / recall at 0.15 m within 30 m
 (on 002 also `seq tolP`: the detections within 0.15 m of the truth of any frame of the part, in
 the world frame; see `sequence_precision`; and rows against `curbnet.truth.SequenceTruth`, the
-single-frame rule's curb points of all 76 frames gathered in the world frame)
+single-frame rule's curb points of all 76 frames gathered in the world frame, with `seen by then`:
+the share of that truth which the frame or an earlier one showed, `SequenceTruth.mark(upto=)`)
 (`curbnet.metrics.ScoreBoard`, truth by `curbnet.truth.curb_truth` on real data, exact on simulated);
 on real data the side-frames that show a curb stretch (SIDE_MIN_POINTS truth points within 30 m on
 one side, spanning SIDE_MIN_SPAN m in x) and the share of them with a fit on that side whose mean
@@ -131,16 +132,21 @@ def real_rows(cfg: DetectorConfig, data: Path) -> list[dict]:
                 sides[k] += side_frames(scan, truth, r, cfg.fitting.max_lateral)
                 for lst, m in zip(world[k], (truth & cells, r.curb & cells)):
                     lst.append(transform_points(scan.pose, scan.xyz[m].astype(np.float64)))
-        for scan, truth, r, part in kept:                      # the sequence truth needs every frame first
+        causal = {k: [0, 0] for k in parts}                    # sequence truth points, of them seen by then
+        for i, (scan, truth, r, part) in enumerate(kept):      # the sequence truth needs every frame first
             st = seq_truth.mark(scan, truth)
+            seen = seq_truth.mark(scan, truth, upto=i + 1) & st & scored_cells(scan)
             for k in (part, "all 76"):
                 seq_boards[k].add(r.curb, st, scan.xyz, scored_cells(scan))
                 seq_sides[k] += side_frames(scan, st, r, cfg.fitting.max_lateral)
+                causal[k][0] += int((st & scored_cells(scan)).sum())
+                causal[k][1] += int(seen.sum())
         for k, b in boards.items():
             rows.append({"data": f"PandaSet 002 {k}", **b.scores(), "sides": sides[k], "ms": float(np.median(ms)),
                          "seq_tol_precision": sequence_precision(*world[k])})
         for k, b in seq_boards.items():
-            rows.append({"data": f"PandaSet 002 {k}, sequence truth", **b.scores(), "sides": seq_sides[k]})
+            rows.append({"data": f"PandaSet 002 {k}, sequence truth", **b.scores(), "sides": seq_sides[k],
+                         "causal_share": causal[k][1] / max(causal[k][0], 1)})
     kitti = data / "semantickitti"
     if (kitti / "000000.bin").is_file():
         from curbnet.io.kitti import read_kitti
@@ -212,7 +218,8 @@ def print_table(real: list[dict], sims: dict[str, list[dict]]) -> None:
         print(f"{r['data']:40s} {fmt(r['precision']):>6s} {fmt(r['recall']):>6s} {fmt(r['f1']):>6s} "
               f"{fmt(r['tol_precision']):>6s} {fmt(r['tol_recall']):>6s} {r['truth_points']:>6d} {r['pred_points']:>6d}  "
               f"{ok}/{n} (mean err {fmt(mean, 2)} m)   ({okl}/{nl}, {fmt(meanl, 2)} m)"
-              + (f"   seq tolP {fmt(r['seq_tol_precision'])}" if "seq_tol_precision" in r else ""))
+              + (f"   seq tolP {fmt(r['seq_tol_precision'])}" if "seq_tol_precision" in r else "")
+              + (f"   seen by then {fmt(r['causal_share'])}" if "causal_share" in r else ""))
     ms = [r["ms"] for r in real if "ms" in r]
     if ms:
         print(f"median geometric ms/frame on 002 (registration excluded, 1 process, shared machine): {ms[0]:.1f}")
