@@ -19,7 +19,8 @@ from numba import njit
 
 from .registration import transform_points
 
-GRID_M = 1.0   # m, the coarse XY grid that bounds the exact search (its squares are at least radius_m)
+GRID_MIN_M = 0.15             # m, the search grid's squares are at least this wide (and radius_m)...
+GRID_MAX_SQUARES = 1_000_000  # ...and at most this many (wider squares over a wide extent)
 
 
 def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m: float, dz_m: float) -> np.ndarray:
@@ -39,51 +40,68 @@ def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m
     out = np.zeros(cells.shape, dtype=bool)
     if points.shape[0] == 0 or not cells.any():
         return out
-    # A coarse occupancy grid over the points' extent (each point and its 8 neighbouring squares)
-    # leaves only the cells near some point for the exact test.
-    g = max(GRID_M, radius_m)                                      # m, a square: a point's ball lies in its 3 x 3
-    lo = points[:, :2].min(axis=0) - g                             # (2,) m
-    ij = np.floor((points[:, :2] - lo) / g).astype(np.int64)       # (P, 2) squares, >= 1
-    occupied = np.zeros(ij.max(axis=0) + 2, dtype=bool)            # (gx, gy)
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            occupied[ij[:, 0] + di, ij[:, 1] + dj] = True
+    # The points binned on an XY grid of squares at least radius_m wide: a point within reach of a
+    # cell lies in the 3 x 3 squares around the cell's own. Squares no finer than GRID_MIN_M, and no
+    # more than GRID_MAX_SQUARES of them (bounded memory however wide the points spread).
+    lo = points[:, :2].min(axis=0)                                 # (2,) m
+    extent = np.ptp(points[:, :2], axis=0)                         # (2,) m
+    g = max(radius_m, GRID_MIN_M, float(np.sqrt(np.prod(extent + 1.0) / GRID_MAX_SQUARES)))
+    nx, ny = (np.floor(extent / g).astype(np.int64) + 1).tolist()
     # Height scaled so one ball holds both limits: within radius_m in XY and dz_m in height.
     kz = radius_m / dz_m
-    order = np.argsort(points[:, 0], kind="mergesort")
-    sorted_pts = np.ascontiguousarray(points[order] * [1.0, 1.0, kz])   # (P, 3), by x
-    _near_kernel(np.ascontiguousarray(xyz.reshape(-1, 3)), np.ascontiguousarray(cells.reshape(-1)), sorted_pts,
-                 occupied, float(lo[0]), float(lo[1]), float(g), float(radius_m), float(kz), out.reshape(-1))
+    _near_kernel(np.ascontiguousarray(xyz.reshape(-1, 3)), np.ascontiguousarray(cells.reshape(-1)),
+                 np.ascontiguousarray(points, dtype=np.float64), float(lo[0]), float(lo[1]), float(g), int(nx), int(ny),
+                 float(radius_m), float(kz), out.reshape(-1))
     return out
 
 
 @njit(cache=True)
-def _near_kernel(xyz, cells, pts, occupied, lox, loy, g, radius, kz, out):
-    """out[i] = cells[i] and some pts (sorted by x; z scaled by kz) within radius of xyz[i] (z scaled):
-    one pass over the cells, the occupancy grid first, then the points within radius in x
-    (d^2 = (0 + dx^2) + dy^2 + dz^2, then sqrt: a KD-tree's arithmetic)."""
+def _near_kernel(xyz, cells, pts, lox, loy, g, nx, ny, radius, kz, out):
+    """out[i] = cells[i] and some point of pts (P, 3) within radius of xyz[i] (z scaled by kz): the
+    points counting-sorted into the (nx, ny) squares of side g from (lox, loy), each cell's 3 x 3
+    squares searched (d^2 = (0 + dx^2) + dy^2 + dz^2, then sqrt: a KD-tree's arithmetic)."""
     n_p = pts.shape[0]
-    gx, gy = occupied.shape
-    reach = radius * (1.0 + 1e-6) + 1e-12                      # m, a generous cut: |dx| <= d
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    square = np.empty(n_p, dtype=np.int64)
+    for p in range(n_p):
+        ix = min(int(math.floor((pts[p, 0] - lox) / g)), nx - 1)
+        iy = min(int(math.floor((pts[p, 1] - loy) / g)), ny - 1)
+        square[p] = ix * ny + iy
+        start[square[p] + 1] += 1
+    for k in range(nx * ny):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    sx, sy, sz = np.empty(n_p), np.empty(n_p), np.empty(n_p)
+    for p in range(n_p):
+        j = fill[square[p]]
+        fill[square[p]] += 1
+        sx[j], sy[j], sz[j] = pts[p, 0], pts[p, 1], pts[p, 2] * kz
     for i in range(cells.shape[0]):
         if not cells[i]:
             continue
         x, y = np.float64(xyz[i, 0]), np.float64(xyz[i, 1])
         ix, iy = int(math.floor((x - lox) / g)), int(math.floor((y - loy) / g))
-        if ix < 0 or iy < 0 or ix >= gx or iy >= gy or not occupied[ix, iy]:
+        if ix < -1 or iy < -1 or ix > nx or iy > ny:
             continue
         z = np.float64(xyz[i, 2]) * kz
-        j = np.searchsorted(pts[:, 0], x - reach)
-        while j < n_p and pts[j, 0] <= x + reach:
-            dx, dy, dz = x - pts[j, 0], y - pts[j, 1], z - pts[j, 2]
-            d2 = 0.0
-            d2 += dx * dx
-            d2 += dy * dy
-            d2 += dz * dz
-            if math.sqrt(d2) <= radius:
-                out[i] = True
+        hit = False
+        for ax in range(max(ix - 1, 0), min(ix + 2, nx)):
+            for ay in range(max(iy - 1, 0), min(iy + 2, ny)):
+                c = ax * ny + ay
+                for j in range(start[c], start[c + 1]):
+                    dx, dy, dz = x - sx[j], y - sy[j], z - sz[j]
+                    d2 = 0.0
+                    d2 += dx * dx
+                    d2 += dy * dy
+                    d2 += dz * dz
+                    if math.sqrt(d2) <= radius:
+                        hit = True
+                        break
+                if hit:
+                    break
+            if hit:
                 break
-            j += 1
+        out[i] = hit
 
 
 class CurbMemory:

@@ -21,10 +21,12 @@ def test_near_points_matches_a_kd_tree():
     # Points near some cells (within and just outside the limits) and far from any.
     pick = xyz.reshape(-1, 3)[rng.choice(xyz.size // 3, 400, replace=False)].astype(np.float64)
     points = np.concatenate([pick + rng.normal(0, 0.06, pick.shape) * [1, 1, 3], rng.uniform(-60, 60, (50, 3))])
+    wide = np.concatenate([points, [[-300.0, -250.0, 0.0], [320.0, 280.0, 0.0]]])   # squares wider than GRID_MIN_M
     for radius, dz in ((0.075, 0.3), (0.2, 0.05), (1.5, 1.0)):   # the last: radius beyond the grid's square
         got = near_points(xyz, cells, points, radius, dz)
         want = _brute(xyz, cells, points, radius, dz)
         assert got.sum() > 10 and np.array_equal(got, want), (radius, dz)
+        assert np.array_equal(near_points(xyz, cells, wide, radius, dz), want), (radius, dz)
 
 
 def test_near_points_without_points_or_cells_marks_nothing():
