@@ -1,9 +1,9 @@
-"""The per-frame curb detector: ROI -> on/off-road -> road angles -> features -> queue -> fits -> tracks.
+"""The per-frame curb detector: ROI -> on/off-road -> road angles -> features -> queue -> fits -> memory -> tracks.
 
 `CurbDetector.process(scan)` runs the stages (each a plain function in its own module) and holds
 the only state across frames: the previous frame's off-road cloud, the last ego motion, a bounded
-queue of recent candidate points, and the tracker. A time gap, a failed registration or an empty
-frame clears what would otherwise carry stale geometry.
+queue of recent candidate points, the curb memory (recent frames' curb points) and the tracker. A
+time gap, a failed registration or an empty frame clears what would otherwise carry stale geometry.
 """
 from __future__ import annotations
 

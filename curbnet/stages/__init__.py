@@ -10,6 +10,9 @@
 5. `fitting`: a RANSAC quadratic per side over the queued candidates;
 6. `tracking`: a Kalman filter on each side's (a, b, c), paused at intersections.
 
+and, beside the paper's diagram, `memory`: the curb points found in the last frames (moved by the
+ego motion) mark this frame's on-road cells near them; the fits never see it.
+
 Each stage is plain functions over arrays with a typed config of its own; only the queue and the
-tracker hold state.
+tracker (and the memory) hold state.
 """
