@@ -4,8 +4,8 @@ mark the on-road cells of this frame that lie on them.
 One frame's height-step test finds a real curb only where a ring crosses it cleanly: a parked car's
 bumper, a ring that grazes the curb or one whose side window falls short hides it in the next frame
 though the curb is still there, a few centimetres from where the last frames found it. So this
-frame's `curb` also holds the on-road cells within `memory_m` (XY) and `memory_dz` (height) of the
-curb points the detector itself found in the last `memory_frames` frames (moved by the ego motion,
+frame's `curb` also holds the on-road cells within `memory_m` (XY) and `memory_dz` (height; an
+ellipsoid, as `curb_foot.spread_cells`) of the curb points the detector itself found in the last `memory_frames` frames (moved by the ego motion,
 as the candidate queue is). Only a frame's own finds are remembered, never the cells the memory
 marked, so a false find lives at most `memory_frames` frames; the fits and the queue do not see the
 memory (their inputs, the fits and the tracks are as without it).
@@ -24,7 +24,9 @@ GRID_MAX_SQUARES = 1_000_000  # ...and at most this many (wider squares over a w
 
 
 def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m: float, dz_m: float) -> np.ndarray:
-    """(H, W) bool, the cells within radius_m (XY) and dz_m (height) of some point.
+    """(H, W) bool, the cells within radius_m (XY) and dz_m (height) of some point: inside the
+    ellipsoid around it with those half-axes (dx^2 + dy^2 + (dz radius_m / dz_m)^2 <= radius_m^2,
+    as curb_foot.spread_cells).
 
     Parameters
     ----------
