@@ -5,10 +5,11 @@ One frame's height-step test finds a real curb only where a ring crosses it clea
 bumper, a ring that grazes the curb or one whose side window falls short hides it in the next frame
 though the curb is still there, a few centimetres from where the last frames found it. So this
 frame's `curb` also holds the on-road cells within `memory_m` (XY) and `memory_dz` (height; an
-ellipsoid, as `curb_foot.spread_cells`) of the curb points the detector itself found in the last `memory_frames` frames (moved by the ego motion,
-as the candidate queue is). Only a frame's own finds are remembered, never the cells the memory
-marked, so a false find lives at most `memory_frames` frames; the fits and the queue do not see the
-memory (their inputs, the fits and the tracks are as without it).
+ellipsoid, as `curb_foot.spread_cells`) of the curb points the detector itself found in the last
+`memory_frames` frames (moved by the ego motion, as the candidate queue is). Only a frame's own
+finds are remembered, never the cells the memory marked, so a false find lives at most
+`memory_frames` frames; the fits and the queue do not see the memory (their inputs, the fits and
+the tracks are as without it).
 """
 from __future__ import annotations
 
