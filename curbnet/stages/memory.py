@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .features.kernels import within_ball
 from .registration import transform_points
 
 GRID_MIN_M = 0.15             # m, the search grid's squares are at least this wide (and radius_m)...
@@ -62,9 +63,9 @@ def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m
 def _near_kernel(xyz, cells, pts, lox, loy, g, nx, ny, radius, kz, out):
     """out[i] = cells[i] and some point of pts (P, 3) within radius of xyz[i] (z scaled by kz): the
     points counting-sorted into the (nx, ny) squares of side g from (lox, loy), each cell's 3 x 3
-    squares searched (d^2 = (0 + dx^2) + dy^2 + dz^2, then sqrt: a KD-tree's arithmetic)."""
+    squares searched (kernels.within_ball: a KD-tree's arithmetic)."""
     n_p = pts.shape[0]
-    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)          # (nx ny + 1,) each square's first point
     square = np.empty(n_p, dtype=np.int64)
     for p in range(n_p):
         ix = min(int(math.floor((pts[p, 0] - lox) / g)), nx - 1)
@@ -74,37 +75,28 @@ def _near_kernel(xyz, cells, pts, lox, loy, g, nx, ny, radius, kz, out):
     for k in range(nx * ny):
         start[k + 1] += start[k]
     fill = start[:-1].copy()
-    sx, sy, sz = np.empty(n_p), np.empty(n_p), np.empty(n_p)
+    sx, sy, sz = np.empty(n_p), np.empty(n_p), np.empty(n_p)   # (P,) each, by square, z scaled
     for p in range(n_p):
         j = fill[square[p]]
         fill[square[p]] += 1
         sx[j], sy[j], sz[j] = pts[p, 0], pts[p, 1], pts[p, 2] * kz
     for i in range(cells.shape[0]):
-        if not cells[i]:
-            continue
-        x, y = np.float64(xyz[i, 0]), np.float64(xyz[i, 1])
-        ix, iy = int(math.floor((x - lox) / g)), int(math.floor((y - loy) / g))
-        if ix < -1 or iy < -1 or ix > nx or iy > ny:
-            continue
-        z = np.float64(xyz[i, 2]) * kz
-        hit = False
-        for ax in range(max(ix - 1, 0), min(ix + 2, nx)):
-            for ay in range(max(iy - 1, 0), min(iy + 2, ny)):
-                c = ax * ny + ay
-                for j in range(start[c], start[c + 1]):
-                    dx, dy, dz = x - sx[j], y - sy[j], z - sz[j]
-                    d2 = 0.0
-                    d2 += dx * dx
-                    d2 += dy * dy
-                    d2 += dz * dz
-                    if math.sqrt(d2) <= radius:
-                        hit = True
-                        break
-                if hit:
-                    break
-            if hit:
-                break
-        out[i] = hit
+        if cells[i]:
+            out[i] = _any_near(np.float64(xyz[i, 0]), np.float64(xyz[i, 1]), np.float64(xyz[i, 2]) * kz,
+                               sx, sy, sz, start, lox, loy, g, nx, ny, radius)
+
+
+@njit(inline="always")
+def _any_near(x, y, z, sx, sy, sz, start, lox, loy, g, nx, ny, radius):
+    """Some point in the 3 x 3 squares around (x, y) lies within radius of (x, y, z)."""
+    ix, iy = int(math.floor((x - lox) / g)), int(math.floor((y - loy) / g))
+    for ax in range(max(ix - 1, 0), min(ix + 2, nx)):
+        for ay in range(max(iy - 1, 0), min(iy + 2, ny)):
+            c = ax * ny + ay
+            for j in range(start[c], start[c + 1]):
+                if within_ball(x - sx[j], y - sy[j], z - sz[j], radius):
+                    return True
+    return False
 
 
 class CurbMemory:

@@ -512,6 +512,17 @@ def spread_candidates(fr: np.ndarray, fc: np.ndarray, on_road: np.ndarray, marke
     return out
 
 
+@njit(inline="always")
+def within_ball(dx: float, dy: float, dz: float, radius: float) -> bool:
+    """|(dx, dy, dz)| <= radius with scipy cKDTree's arithmetic: d^2 = (0 + dx^2) + dy^2 + dz^2, then sqrt
+    (spread_reach and stages.memory give a KD-tree's answer to the bit)."""
+    d2 = 0.0
+    d2 += dx * dx
+    d2 += dy * dy
+    d2 += dz * dz
+    return math.sqrt(d2) <= radius
+
+
 @njit(cache=True)
 def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarray:
     """(C,) bool: some point of feet (F, 3) float64 lies within radius (m) of each point of cand (C, 3)
@@ -536,12 +547,7 @@ def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarra
         cx, cy, cz = cand[k, 0], cand[k, 1], cand[k, 2]
         j = np.searchsorted(fx, cx - reach)
         while j < n_f and fx[j] <= cx + reach:
-            dx, dy, dz = cx - fx[j], cy - fy[j], cz - fz[j]
-            d2 = 0.0
-            d2 += dx * dx
-            d2 += dy * dy
-            d2 += dz * dz
-            if math.sqrt(d2) <= radius:
+            if within_ball(cx - fx[j], cy - fy[j], cz - fz[j], radius):
                 out[k] = True
                 break
             j += 1
