@@ -150,28 +150,34 @@ class SequenceTruth:
             index + 1 this is what the frame and the earlier ones showed: the part of the sequence
             truth a causal detector could have seen as a curb (the full truth holds later frames too).
         """
-        from scipy.spatial import cKDTree
         own = curb_truth(scan, rule=self.frame_rule) if truth is None else truth
-        # Height scaled so one ball holds both limits: (dx^2 + dy^2 + (dz k)^2) <= near^2 with
-        # k = near / dz, i.e. within near_m XY and dz_m in height.
-        k = [1.0, 1.0, self.rule.near_m / self.rule.dz_m]
-        if upto is not None:
-            pts = np.concatenate(self._points[:upto]) if upto > 0 and self._points else np.zeros((0, 3))
-            tree = cKDTree(pts * k) if len(pts) else None
-        else:
+        if upto is None:     # the whole sequence's tree is kept: every frame is marked against it
             if self._tree is None:
-                pts = np.concatenate(self._points) if self._points else np.zeros((0, 3))
-                self._tree = cKDTree(pts * k) if len(pts) else None
+                self._tree = self._tree_of(self._points)
             tree = self._tree
+        else:
+            tree = self._tree_of(self._points[:max(upto, 0)])
         out = own.copy()
         if tree is None:
             return out
         surface = scan.valid & np.isin(scan.labels, DRIVABLE_IDS + tuple(self.frame_rule.raised_ids))
         surface &= np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= self.frame_rule.max_range_m
-        q = _world(scan, surface) * k
+        q = _world(scan, surface) * self._scale
         d = tree.query(q, distance_upper_bound=self.rule.near_m * (1 + 1e-9))[0]   # (n,) inf beyond
         out[surface] |= d <= self.rule.near_m
         return out
+
+    @property
+    def _scale(self) -> list[float]:
+        # Height scaled so one ball holds both limits: (dx^2 + dy^2 + (dz k)^2) <= near^2 with
+        # k = near / dz, i.e. within near_m XY and dz_m in height.
+        return [1.0, 1.0, self.rule.near_m / self.rule.dz_m]
+
+    def _tree_of(self, frames: list[np.ndarray]):
+        """A KD-tree over the gathered points of `frames` (scaled by _scale); None without any."""
+        from scipy.spatial import cKDTree
+        pts = np.concatenate(frames) if frames else np.zeros((0, 3))
+        return cKDTree(pts * self._scale) if len(pts) else None
 
 
 def _world(scan: Scan, mask: np.ndarray) -> np.ndarray:
