@@ -134,12 +134,12 @@ def real_rows(cfg: DetectorConfig, data: Path) -> list[dict]:
                     lst.append(transform_points(scan.pose, scan.xyz[m].astype(np.float64)))
         causal = {k: [0, 0] for k in parts}                    # sequence truth points, of them seen by then
         for i, (scan, truth, r, part) in enumerate(kept):      # the sequence truth needs every frame first
-            st = seq_truth.mark(scan, truth)
-            seen = seq_truth.mark(scan, truth, upto=i + 1) & st & scored_cells(scan)
+            st, cells = seq_truth.mark(scan, truth), scored_cells(scan)
+            seen = seq_truth.mark(scan, truth, upto=i + 1) & st & cells
             for k in (part, "all 76"):
-                seq_boards[k].add(r.curb, st, scan.xyz, scored_cells(scan))
+                seq_boards[k].add(r.curb, st, scan.xyz, cells)
                 seq_sides[k] += side_frames(scan, st, r, cfg.fitting.max_lateral)
-                causal[k][0] += int((st & scored_cells(scan)).sum())
+                causal[k][0] += int((st & cells).sum())
                 causal[k][1] += int(seen.sum())
         for k, b in boards.items():
             rows.append({"data": f"PandaSet 002 {k}", **b.scores(), "sides": sides[k], "ms": float(np.median(ms)),
