@@ -356,3 +356,36 @@ def test_line_noise_kernel_matches_numpy():
         resid[::29] = 0.3
         got, want = line_noise(resid, line, n_lines), line_noise_numpy(resid, line, n_lines)
         assert np.array_equal(got, want)
+
+
+def test_without_classes_the_columns_need_a_larger_step(monkeypatch):
+    # Label-free, the column search has no class test to keep a crown or a cross-slope out, so its
+    # steps must reach column_height_min; the rings keep height_min, and with classes so do the columns.
+    from curbnet import stages
+    from curbnet.stages.roi import class_mask
+    from curbnet.classes import GROUND, SIDEWALK
+    scan = make_scan(curb_height=0.07, noise=0.005)          # a 7 cm curb: below 9 cm
+    roi = roi_mask(scan.xyz, scan.valid, RoiConfig())
+    on, _ = split_on_off(scan.labels, roi)
+    raised = class_mask(scan.labels, (GROUND, SIDEWALK))
+    seen = []                                                # (ring?, height_min) of each search
+    search = stages.features.line_candidates
+
+    def spy(p, line, col, width, ring, cfg, *a, **k):
+        seen.append((ring, cfg.height_min))
+        return search(p, line, col, width, ring, cfg, *a, **k)
+
+    monkeypatch.setattr(stages.features, "line_candidates", spy)
+
+    def curb(cfg, classes):
+        seen.clear()
+        return int(curb_features(scan.xyz, on, cfg, None, raised if classes else None).curb.sum())
+
+    plain, strict = FeatureConfig(column_height_min=0.0), FeatureConfig(column_height_min=0.09)
+    n_plain = curb(plain, False)
+    assert seen == [(True, 0.05), (False, 0.05)]
+    n_strict = curb(strict, False)
+    assert seen == [(True, 0.05), (False, 0.09)]
+    assert 0 < n_strict < n_plain                            # the columns' 7 cm crossings are gone
+    assert curb(strict, True) == curb(plain, True)           # with classes nothing changes
+    assert seen == [(True, 0.05), (False, 0.05)]

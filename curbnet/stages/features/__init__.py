@@ -12,6 +12,7 @@ a line by itself.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -121,7 +122,17 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         # Column by column: (M,) cells, columns, rows and (3, M) m points.
         cell, col_of, row_of, col_p = line_entries(sub, sub_xyz, False)
         # Columns read the noise of their points' rings: a column holds too few points to measure its own.
-        col = line_candidates(col_p.T, col_of, col_of, w, False, cfg,
+        # Without classes nothing but the geometry guards them; column_height_min (off by default)
+        # asks them for a larger step. Measured without labels (the hybrid), 5 cm -> 9 cm: against
+        # 002's sequence truth F1 0.366 -> 0.491 on 00-44 and 0.494 -> 0.569 on 45-49 (the columns'
+        # cells were 2/3 of the false curb cells on 00-44, nearly all Road); the six simulated
+        # tuning streets 0.749 -> 0.745 (parked cars 0.677 -> 0.654). On the generalization sets
+        # (one look, adoption rule fixed before it: the mean rises and no set loses over 0.01) it
+        # lost: unseen parked-driveways 0.670 -> 0.633, intersection 0.699 -> 0.687, against
+        # SemanticKITTI 0.223 -> 0.267 and 002 test 0.011 -> 0.012; so 0 (off) is the default.
+        col_cfg = cfg if up is not None or cfg.column_height_min <= 0 else replace(
+            cfg, height_min=max(cfg.height_min, cfg.column_height_min))
+        col = line_candidates(col_p.T, col_of, col_of, w, False, col_cfg,
                               None if scale is None else scale[cell], ring.noise[row_of],
                               None if up is None else up[cell], None if rd is None else rd[cell])
         parts.append((col, cell, h + col_of[col.foot]))

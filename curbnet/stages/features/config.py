@@ -37,6 +37,10 @@ class FeatureConfig:
     agree_tol_per_m: float = 0.01    # m per m of range beyond agree_tol_from, added to agree_tol (far feet scatter)
     agree_tol_from: float = 10.0     # m, range where the extra line tolerance starts
     across_rings: bool = True        # also search along columns (curbs the rings run parallel to)
+    column_height_min: float = 0.0   # m, without classes the column search's height_min (0: height_min, the
+                                     # default): no class test guards the columns then, and a crown or a
+                                     # cross-slope along a sideways column passes 5 cm. 0.09 helps real streets
+                                     # and costs simulated parked cars (features/__init__.py): not the default
     eval_spacing_m: float = 0.08     # m, along rings the step is evaluated at most this often (0: every point)
     road_slope_max: float = 0.15     # 1, the road side's slope along a line is clipped to +-this
     road_flatter: float = 0.02       # 1, the road side is the flatter one: at most this much steeper than the raised side
@@ -91,7 +95,8 @@ class FeatureConfig:
         require_non_negative(self, "features", "height_min", "height_min_per_m", "height_min_from", "band_m",
                              "smoothness_min", "height_std_min", "continuity_slack", "step_min", "foot_band_m",
                              "agree_m", "agree_tol", "agree_extent", "spread_m", "spread_dz", "agree_tol_per_m", "agree_tol_from", "eval_spacing_m", "road_flatter",
-                             "inward_weight", "level_ratio", "foot_noise_k", "foot_refits", "foot_gap_m")
+                             "inward_weight", "level_ratio", "foot_noise_k", "foot_refits", "foot_gap_m",
+                             "column_height_min")
         require(0 <= self.score_min <= self.score_confident <= 1, "features",
                 f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
         require(0 <= self.raised_share <= 1 and 0 <= self.side_cover <= 1 and 0 <= self.road_both <= 1, "features",
