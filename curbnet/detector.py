@@ -356,3 +356,13 @@ class CurbDetector:
         self.tracker.move(back)
         self.queue.move(back)
         self.memory.move(back)
+
+
+class LabelFreeDetector(CurbDetector):
+    """`CurbDetector` on scans stripped of their labels: the ground model's split and the geometric
+    stages, no network (`curbnet detect --labels none`). On the generalization sets of issue 11 it
+    scores as the hybrid does, in a third of the time (README, Results)."""
+
+    def process(self, scan: Scan) -> CurbResult:
+        """Detect curbs in a scan; labels on the scan, if any, are not used."""
+        return super().process(scan.with_labels(None))

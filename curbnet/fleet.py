@@ -31,6 +31,7 @@ from typing import Callable, Iterable, Iterator, Sequence
 from . import config as config_mod
 from .errors import CurbnetInputError
 from .io.atomic import atomic_path
+from .label_modes import LABEL_MODES
 
 log = logging.getLogger(__name__)
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -473,7 +474,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=80,
                    help="frames per sequence (80: a PandaSet sequence; at 20 the run's start-up, paid once, dominates)")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--labels", choices=("gt", "model"), default="gt")
+    p.add_argument("--labels", choices=LABEL_MODES, default="gt")
     p.add_argument("--repeats", type=int, default=3)
     a = p.parse_args(argv)
     res = bench(a.root, a.sequences, a.frames, a.workers, a.labels, a.repeats)

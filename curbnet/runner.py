@@ -13,9 +13,10 @@ import numpy as np
 from tqdm import tqdm
 
 from . import config as config_mod
-from .detector import CurbDetector, DetectorConfig
+from .detector import CurbDetector, DetectorConfig, LabelFreeDetector
 from .errors import CurbnetInputError
 from .io.atomic import RUN_MARKER, run_folder  # noqa: F401  (RUN_MARKER: re-exported)
+from .label_modes import LABEL_MODES
 from .truth import curb_truth
 from .viz.sequence_map import SequenceMap
 
@@ -24,9 +25,14 @@ GEOMETRIC_EXCLUDES = ("registration", "cnn")   # reported apart from the geometr
 
 
 def make_detector(kind: str, cfg: DetectorConfig, checkpoint: Path | None, threads: int):
-    """The geometric detector on ground-truth labels ("gt"), or the hybrid on RangeNet's predictions ("model")."""
+    """The geometric detector on ground-truth labels ("gt"), the hybrid on RangeNet's predictions
+    ("model"), or the geometric detector on the ground model's split, without labels or network ("none")."""
+    if kind not in LABEL_MODES:
+        raise ValueError(f"labels must be one of {LABEL_MODES}, got {kind!r}")
     if kind == "gt":
         return CurbDetector(cfg)
+    if kind == "none":
+        return LabelFreeDetector(cfg)
     import torch
     from .hybrid import HybridDetector
     torch.set_num_threads(threads)

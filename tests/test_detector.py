@@ -257,15 +257,21 @@ def test_sim_intersection_pauses_and_resumes():
     assert "tracking" in states[:first] and "tracking" in states[first:], states
 
 
-def test_cli_detect_and_bench_on_an_organized_folder(tmp_path, capsys):
-    import json
-    from curbnet import cli
+def _organized_folder(tmp_path):
+    """Three frames of a straight street written as an organized folder: (folder, scans)."""
     from curbnet.io import write_organized_frame, write_poses
     data = tmp_path / "seq"
     scans = list(straight_sequence(3))
     for s in scans:
         write_organized_frame(data, s)
     write_poses(data, [(s.name, s.timestamp, s.pose) for s in scans])
+    return data, scans
+
+
+def test_cli_detect_and_bench_on_an_organized_folder(tmp_path, capsys):
+    import json
+    from curbnet import cli
+    data, scans = _organized_folder(tmp_path)
     out = tmp_path / "out"
     assert cli.main(["detect", str(data), "--out", str(out), "--labels", "gt"]) == 0
     z = np.load(out / "002.npz")
@@ -293,3 +299,28 @@ def test_cli_detect_and_bench_on_an_organized_folder(tmp_path, capsys):
     # The shipped export is paired with the shipped weights on any CPU (its digest is of the weights
     # as trained), so the hybrid's CNN runs on ONNX Runtime, and bench says so.
     assert "peak RSS" in printed and "(onnxruntime)" in printed
+
+
+def test_cli_detect_without_labels_or_network(tmp_path, capsys):
+    # --labels none: the geometric stages on the ground model's split, the labels on disk unused
+    # and no network run; its curb equals the detector's on the scans stripped of their labels.
+    import json
+    from curbnet import cli
+    data, scans = _organized_folder(tmp_path)
+    out = tmp_path / "out"
+    assert cli.main(["detect", str(data), "--out", str(out), "--labels", "none", "--no-map"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["labels"] == "none" and "cnn" not in summary["median_ms"]
+    det = CurbDetector()
+    for s in scans:
+        want = det.process(s.with_labels(None)).curb_points
+        got = np.load(out / f"{s.name}.npz")["curb"]
+        assert np.array_equal(got, want) and got.any()
+    # ...and it differs from the true-label run (the labels are really not read).
+    assert cli.main(["detect", str(data), "--out", str(tmp_path / "gt"), "--labels", "gt", "--no-map"]) == 0
+    assert any(not np.array_equal(np.load(out / f"{s.name}.npz")["curb"], np.load(tmp_path / "gt" / f"{s.name}.npz")["curb"])
+               for s in scans)
+    capsys.readouterr()
+    assert cli.main(["bench", str(data), "--frames", "3", "--warmup", "1", "--labels", "none"]) == 0
+    assert "labels none" in capsys.readouterr().out
+    assert cli.main(["detect", str(data), "--out", str(tmp_path / "bad"), "--labels", "nonsense"]) == 2

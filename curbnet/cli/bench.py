@@ -14,6 +14,7 @@ from .. import config as config_mod
 from ..detector import DetectorConfig
 from ..errors import CurbnetInputError
 from ..io import load_sequence
+from ..label_modes import LABEL_MODES
 from ..runner import GEOMETRIC_EXCLUDES, make_detector, median_ms
 from .args import non_negative_int, positive_int
 from .detect import SENSOR_HELP, THREADS_HELP, default_threads
@@ -25,8 +26,9 @@ def add_parser(sub) -> None:
     b.add_argument("--config", type=Path, default=None, help="detector config YAML")
     b.add_argument("--frames", type=non_negative_int, default=0, help="frames to run, cycling the sequence (0: each once)")
     b.add_argument("--warmup", type=non_negative_int, default=3, help="frames run before timing starts")
-    b.add_argument("--labels", choices=("gt", "model"), default="gt",
-                   help="gt: the geometric stages alone; model: the whole hybrid (CNN + geometric)")
+    b.add_argument("--labels", choices=LABEL_MODES, default="gt",
+                   help="gt: the geometric stages alone on true labels; model: the whole hybrid (CNN + geometric); "
+                        "none: the geometric stages with the ground model, no labels, no network")
     b.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model")
     b.add_argument("--threads", type=positive_int, default=None, help=THREADS_HELP)
     b.add_argument("--sensor", default=None, help=SENSOR_HELP)

@@ -10,6 +10,7 @@ from .. import config as config_mod
 from ..errors import CurbnetInputError
 from ..fleet import RUN_SUMMARY, complete, detect_many, is_sequence, start_fork_server
 from ..io.atomic import RUN_MARKER, check_output_folder
+from ..label_modes import LABEL_MODES, LABELS_HELP
 from .args import positive_int
 
 # The detector stack (curbnet.detector, .runner: scipy, matplotlib, open3d) is imported in run() for one
@@ -46,9 +47,7 @@ def add_parser(sub) -> None:
                         "files) or plain .pcd / .ply clouds (writes OUT/<frame>.npz); or a folder of "
                         "sequences, or several folders (writes OUT/<sequence>/ for each and OUT/run.json)")
     p.add_argument("--out", type=Path, required=True, help="output folder: <frame>.npz and summary.json")
-    p.add_argument("--labels", choices=("gt", "model"), default="model",
-                   help="model: the hybrid, RangeNet's classes and curb score on raw scans (default); "
-                        "gt: the paper's mode, ground-truth labels")
+    p.add_argument("--labels", choices=LABEL_MODES, default="model", help=LABELS_HELP + " (default: model)")
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--checkpoint", type=Path, default=None, help="RangeNet checkpoint for --labels model (default: shipped)")
     p.add_argument("--threads", type=positive_int, default=None, help=THREADS_HELP)

@@ -16,6 +16,7 @@ from ..errors import CurbnetInputError
 from ..io import load_sequence
 from ..io.atomic import atomic_path
 from ..io.atomic import check_output_folder
+from ..label_modes import LABEL_MODES
 from ..runner import RUN_MARKER, detect_sequence, make_detector
 from .args import positive_int
 from .detect import THREADS_HELP, default_threads
@@ -32,7 +33,7 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="run folder: <frame>.npz, summary.json, curb_map.geojson, events.jsonl")
     p.add_argument("--topic", default="curbnet", metavar="PREFIX", help="topic prefix (default: curbnet)")
     p.add_argument("--realtime", action="store_true", help="replay at sensor rate (the scans' timestamps); default: as fast as it runs")
-    p.add_argument("--labels", choices=("gt", "model"), default="model", help="as for detect (default: model, the hybrid on raw scans)")
+    p.add_argument("--labels", choices=LABEL_MODES, default="model", help="as for detect (default: model, the hybrid on raw scans)")
     p.add_argument("--config", type=Path, default=None, help="detector config YAML (configs/default.yaml)")
     p.add_argument("--stream-config", type=Path, default=None,
                    help="stream config YAML: hazards, curb_map, publisher sections (curbnet.stream.sink.StreamConfig)")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .. import config as config_mod
 from ..baselines import LearnedDetector, SeedDetector, SunDetector, WangDetector, ZhangDetector
-from ..detector import CurbDetector, DetectorConfig
+from ..detector import DetectorConfig, LabelFreeDetector
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 REPORTED = "reported on SemanticKITTI/3D-Curb (CurbNet paper)"
@@ -44,17 +44,7 @@ HYBRID_ABLATIONS = {   # method -> HybridDetector switches
 TRUE_LABEL, NO_LABEL = "seed", "hybrid"   # the generalization table's pair (table.generalization_table)
 
 
-class GroundOnlyDetector:
-    """`CurbDetector` on scans stripped of their labels: the ground model's split, no CNN."""
-
-    def __init__(self, config: DetectorConfig | None = None):
-        self.detector = CurbDetector(config)
-
-    def reset(self) -> None:
-        self.detector.reset()
-
-    def process(self, scan):
-        return self.detector.process(scan.with_labels(None))
+GroundOnlyDetector = LabelFreeDetector   # the `ground_only` row: no labels, no CNN (curbnet.detector)
 
 
 class SharedPredictor:
