@@ -43,7 +43,8 @@ class Variation:
     own generator, so those scenes are unchanged); the others redraw what they set from a second
     generator of the same seed. "train" is the domain randomization the CNN trains on; "unseen"
     lies outside the training ranges on every parameter (the generalization set: higher curbs,
-    steeper crowns and cross-slopes, a higher and more tilted mount, noisier ranges).
+    steeper crowns and cross-slopes, a higher and more tilted mount, noisier ranges). "patched" is
+    the plain street with raised stretches of road (`road_patches`), which no other variation has.
     """
 
     curb_h: tuple = (0.08, 0.25)        # m, curb height
@@ -59,6 +60,11 @@ class Variation:
     material_gain: tuple = (1.0, 1.0)   # ...and of each material on top of it
     parking_p: float = -1.0             # probability of parking lanes (-1: the scenario's own choice)
     default: bool = False               # the plain street: nothing redrawn
+    road_patches: float = 0.0           # road patches per 100 m of road (0: none; drawn from a generator
+                                        # of their own, so the rest of the scene is as without them)...
+    patch_h: tuple = (0.03, 0.08)       # m, ...each this much above the road...
+    patch_len: tuple = (3.0, 12.0)      # m, ...this long along the road...
+    patch_width: tuple = (1.5, 7.0)     # m, ...and this wide, anywhere across the road
 
 
 VARIATIONS: dict[str, Variation] = {
@@ -69,6 +75,9 @@ VARIATIONS: dict[str, Variation] = {
     "unseen": Variation(curb_h=(0.26, 0.32), sloped_p=0.3, face_deg=(60.0, 70.0), crown=(0.13, 0.16),
                         cross_slope=(0.045, 0.06), mount_m=(2.25, 2.4), tilt_deg=(2.0, 2.5), range_noise=(0.035, 0.045),
                         row_drop_p=(0.05, 0.08), intensity_gain=(3.5, 5.0), material_gain=(0.5, 1.8)),
+    # The plain street with patched and raised stretches of road (Scene.patches): real roads rise and
+    # fall by a few cm where the simulator's are planes, and a label-free step test must not call that a curb.
+    "patched": Variation(default=True, road_patches=4.0),
 }
 
 
@@ -99,6 +108,21 @@ def _vary_objects(objs: Objects, gain: float, var: Variation, rng: np.random.Gen
     for kind in (objs.boxes, objs.cylinders, objs.spheres):
         if len(kind.get("label", [])):
             kind["intensity"] = np.clip(kind["intensity"] * gain * per_class[kind["label"]], 0.0, None)
+
+
+def _road_patches(half_widths: np.ndarray, s0: float, s1: float, var: Variation,
+                  rng: np.random.Generator) -> np.ndarray:
+    """(P, 5) road patches (Scene.patches) along s0..s1 (m): var.road_patches per 100 m, each inside
+    the road (half widths (2,) m, right and left) with its length, width and height from var."""
+    n = int(rng.poisson(var.road_patches * (s1 - s0) / 100.0))
+    out = np.zeros((n, 5))
+    for i in range(n):
+        length, width = rng.uniform(*var.patch_len), rng.uniform(*var.patch_width)
+        lo, hi = -half_widths[0] + 0.3, half_widths[1] - 0.3 - width      # m of d, clear of the gutters
+        d0 = rng.uniform(lo, max(lo, hi))
+        a = rng.uniform(s0, s1 - length)
+        out[i] = [a, a + length, d0, min(d0 + width, half_widths[1] - 0.3), rng.uniform(*var.patch_h)]
+    return out
 
 
 def _pieces(kind: str, rng: np.random.Generator, travel: float) -> list[tuple[float, float]]:
@@ -183,6 +207,9 @@ def build_scene(scenario: str, seed: int, frames: int, variation: str = "default
     scene = Scene(road, sides, gaps, markings, Objects(), [], np.zeros(0), np.zeros(0), rng.uniform(1.8, 2.0), scenario)
     if not var.default:
         _vary(scene, var, vrng)
+    if var.road_patches > 0:
+        prng = np.random.default_rng([zlib.crc32(scenario.encode()), int(seed), zlib.crc32(b"road patches")])
+        scene.patches = _road_patches(scene.sides[:, 0], START_S - 40.0, s_end + 60.0, var, prng)
     scene.static = _objects(scene, rng, s_end, parking, dense=dense)
     scene.movers = _traffic(scene, rng, lane, speed, frames)
     if not var.default:
