@@ -60,7 +60,7 @@ def add_parser(sub) -> None:
     p.add_argument("--variation", default="default", choices=list(VARIATIONS),
                    help="scene and sensor parameter ranges: default; train (domain-randomized, what RangeNet "
                         "trains on); unseen (every parameter outside the training ranges); patched (the plain streets with "
-                        "raised stretches of road, 3-8 cm)")
+                        "raised stretches of road, 3-10 cm)")
     p.add_argument("--sensor", default="pandar64",
                    help=f"sensor profile: {' or '.join(SHIPPED)}, or a profile YAML (curbnet/sensors/*.yaml)")
     p.add_argument("--format", choices=("organized", "kitti"), default="organized",

@@ -62,7 +62,8 @@ class Variation:
     default: bool = False               # the plain street: nothing redrawn
     road_patches: float = 0.0           # road patches per 100 m of road (0: none; drawn from a generator
                                         # of their own, so the rest of the scene is as without them)...
-    patch_h: tuple = (0.03, 0.08)       # m, ...each this much above the road...
+    patch_h: tuple = (0.03, 0.10)       # m, ...each this much above the road...
+    patch_ramp: tuple = (0.3, 1.5)      # m, ...rising over this at its edges (a repair: sharp; a speed table: long)...
     patch_len: tuple = (3.0, 12.0)      # m, ...this long along the road...
     patch_width: tuple = (1.5, 7.0)     # m, ...and this wide, anywhere across the road
 
@@ -112,16 +113,17 @@ def _vary_objects(objs: Objects, gain: float, var: Variation, rng: np.random.Gen
 
 def _road_patches(half_widths: np.ndarray, s0: float, s1: float, var: Variation,
                   rng: np.random.Generator) -> np.ndarray:
-    """(P, 5) road patches (Scene.patches) along s0..s1 (m): var.road_patches per 100 m, each inside
-    the road (half widths (2,) m, right and left) with its length, width and height from var."""
+    """(P, 6) road patches (Scene.patches) along s0..s1 (m): var.road_patches per 100 m, each inside
+    the road (half widths (2,) m, right and left) with its length, width, height and ramp from var."""
     n = int(rng.poisson(var.road_patches * (s1 - s0) / 100.0))
-    out = np.zeros((n, 5))
+    out = np.zeros((n, 6))
     for i in range(n):
         length, width = rng.uniform(*var.patch_len), rng.uniform(*var.patch_width)
         lo, hi = -half_widths[0] + 0.3, half_widths[1] - 0.3 - width      # m of d, clear of the gutters
         d0 = rng.uniform(lo, max(lo, hi))
         a = rng.uniform(s0, s1 - length)
-        out[i] = [a, a + length, d0, min(d0 + width, half_widths[1] - 0.3), rng.uniform(*var.patch_h)]
+        out[i] = [a, a + length, d0, min(d0 + width, half_widths[1] - 0.3), rng.uniform(*var.patch_h),
+                  rng.uniform(*var.patch_ramp)]
     return out
 
 

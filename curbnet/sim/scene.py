@@ -8,8 +8,8 @@ Cross-section on each side (q = distance from the curb's bottom edge, away from 
     q >= run+sw        ground / grass, `drop` below the sidewalk              -> Ground
 
 Road patches (a variation's, off on the plain streets) raise rectangles of the road surface by a
-few cm, each edge a PATCH_RAMP_M ramp: patched or raised stretches of asphalt, still Road, no
-curb (real roads have them: 002 frame 10 shows a 5-7 cm rise 8 m long behind the car).
+few cm, each edge a ramp of its own length: patched or raised stretches of asphalt, still Road, no
+curb (real roads have them: 002 frame 10 shows a 5-7 cm rise over about 1 m, 8 m long, behind the car).
 
 Gaps interrupt a side's curb over an interval of s: a driveway cut (curb lowered to a 2 cm lip,
 a 1 m ramp labelled Road, as PandaSet's Driveway maps to Road) or an intersection (a side road
@@ -28,7 +28,6 @@ CUT, JUNCTION = 1, 2   # gap kinds
 LIP_M = 0.02           # what is left of the curb at a driveway cut
 RAMP_M = 1.0           # driveway ramp across the sidewalk
 SIDEWALK_SLOPE = 0.02
-PATCH_RAMP_M = 0.3     # a road patch's edges rise over this (m, in s and in d)
 BIG_S = 1.0e5          # offsets left-side gap keys so both sides share one sorted array
 # (7,) per side: hw, crown, curb_h, run, sidewalk, drop, (unused pad)
 SIDE_FIELDS = ("hw", "crown", "curb_h", "run", "sidewalk", "drop")
@@ -81,16 +80,17 @@ class Scene:
     row_drop_p: float = 0.0      # probability that a beam (row) returns nothing in a frame
     ground_gain: np.ndarray | None = None  # (14,) factor on the sensor's ground reflectivity per class id; None: 1
     object_gain: float = 1.0     # reflectivity scale of the objects (drawn with ground_gain)
-    patches: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))  # (P, 5) road patches: s0, s1,
-                                 # d0, d1 (m, road coordinates) and height (m) above the road surface
+    patches: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))  # (P, 6) road patches: s0, s1,
+                                 # d0, d1 (m, road coordinates), height (m) above the road surface and
+                                 # ramp (m, over which its edges rise)
 
     def patch_height(self, s: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Metres the road patches raise the road at (s, d): each one's height inside it, ramped
-        over PATCH_RAMP_M at its edges; 0 off every patch."""
+        at its edges; 0 off every patch."""
         out = np.zeros(np.shape(s), dtype=np.result_type(s, np.float32))
-        for s0, s1, d0, d1, height in self.patches:
+        for s0, s1, d0, d1, height, ramp in self.patches:
             inside = np.minimum(np.minimum(s - s0, s1 - s), np.minimum(d - d0, d1 - d))   # m, to the nearest edge
-            out += np.asarray(height * np.clip(inside / PATCH_RAMP_M, 0.0, 1.0), dtype=out.dtype)
+            out += np.asarray(height * np.clip(inside / ramp, 0.0, 1.0), dtype=out.dtype)
         return out
 
     def __post_init__(self) -> None:

@@ -237,19 +237,18 @@ def test_road_patches_raise_only_the_road_and_change_nothing_else():
     # ground stands its height higher (ramped at its edges), labels stay Road, and everything else
     # (curbs, objects, the ego's track) is the plain scene's.
     from curbnet.sim.scenarios import build_scene
-    from curbnet.sim.scene import PATCH_RAMP_M
     plain, patched = build_scene("straight", 100, 20), build_scene("straight", 100, 20, "patched")
     assert len(plain.patches) == 0 and len(patched.patches) >= 1
     assert np.array_equal(plain.sides, patched.sides) and np.array_equal(plain.ego_s, patched.ego_s)
     assert np.array_equal(plain.static.boxes["centre"], patched.static.boxes["centre"])
-    s0, s1, d0, d1, height = patched.patches[0]
+    s0, s1, d0, d1, height, ramp = patched.patches[0]
     rng = np.random.default_rng(0)
     s = rng.uniform(s0 - 5, s1 + 5, 4000)
     d = rng.uniform(-15, 15, 4000)
     h0, lab0, _ = plain.ground(s, d, with_labels=True)
     h1, lab1, _ = patched.ground(s, d, with_labels=True)
     assert np.array_equal(lab0, lab1)
-    inner = (s > s0 + PATCH_RAMP_M) & (s < s1 - PATCH_RAMP_M) & (d > d0 + PATCH_RAMP_M) & (d < d1 - PATCH_RAMP_M)
+    inner = (s > s0 + ramp) & (s < s1 - ramp) & (d > d0 + ramp) & (d < d1 - ramp)
     others = patched.patch_height(s, d) - height * inner            # other patches overlapping this one
     assert np.allclose((h1 - h0)[inner & (others == 0)], height)
     off = patched.patch_height(s, d) == 0
