@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from .features.kernels import within_ball
-from .registration import transform_points
+from .queue import CandidateQueue
 
 GRID_MIN_M = 0.15             # m, the search grid's squares are at least this wide (and radius_m)...
 GRID_MAX_SQUARES = 1_000_000  # ...and at most this many (wider squares over a wide extent)
@@ -99,30 +99,18 @@ def _any_near(x, y, z, sx, sy, sz, start, lox, loy, g, nx, ny, radius):
     return False
 
 
-class CurbMemory:
-    """The curb points (M_i, 3) metres of the last `frames` frames, in the latest sensor frame."""
+class CurbMemory(CandidateQueue):
+    """The curb points (M_i, 3) metres of the last `frames` frames, in the latest sensor frame: a
+    `CandidateQueue` without weights and without the standstill hold (its clear and move as they are)."""
 
     def __init__(self, frames: int):
-        self.frames = frames
-        self._items: list[np.ndarray] = []     # oldest first, (M_i, 3) float64 m
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-    def clear(self) -> None:
-        self._items.clear()
-
-    def move(self, back: np.ndarray) -> None:
-        """Carry the remembered points into the new frame: `back` (4, 4) previous -> current frame."""
-        self._items = [transform_points(back, p) for p in self._items]
+        super().__init__(frames)
 
     def points(self) -> np.ndarray:
         """(sum M_i, 3) float64 m, every remembered point."""
-        return np.concatenate(self._items) if self._items else np.zeros((0, 3))
+        return super().points()[0] if len(self) else np.zeros((0, 3))
 
     def add(self, xyz: np.ndarray) -> None:
         """Remember this frame's own curb points (M, 3) m; the oldest frame beyond `frames` falls out."""
-        if self.frames <= 0:
-            return
-        self._items.append(np.asarray(xyz, dtype=np.float64))
-        del self._items[:-self.frames]
+        xyz = np.asarray(xyz, dtype=np.float64)
+        super().add(xyz, np.zeros(0))    # no weights: the memory marks cells, it feeds no fit
