@@ -44,9 +44,6 @@ HYBRID_ABLATIONS = {   # method -> HybridDetector switches
 TRUE_LABEL, NO_LABEL = "seed", "hybrid"   # the generalization table's pair (table.generalization_table)
 
 
-GroundOnlyDetector = LabelFreeDetector   # the `ground_only` row: no labels, no CNN (curbnet.detector)
-
-
 class SharedPredictor:
     """Runs the CNN once per scan for all the methods that use it; `ms` is the last real run's time.
 
@@ -129,7 +126,7 @@ def build_methods(cfg: EvaluateConfig, methods: list[str] | tuple[str, ...], thr
         elif m == "learned":
             dets[m] = LearnedDetector(predictor=shared)
         elif m == "ground_only":
-            dets[m] = GroundOnlyDetector(det_cfg)
+            dets[m] = LabelFreeDetector(det_cfg)   # the `ground_only` row: no labels, no CNN
         else:
             from ..hybrid import HybridDetector
             c = replace(det_cfg, queue_frames=1, queue_hold_frames=1, queue_hold_m=0.0) if m == "hybrid_no_queue" else det_cfg
