@@ -28,6 +28,7 @@ from .stages.roi import (RoadSplit, RoiConfig, SplitConfig, cell_points, class_m
                          split_from_labels)
 from .stages.segments import SegmentConfig, curb_segments, on_fit
 from .scan import Scan
+from .worker import second_thread
 from .stages.tracking import CurbTracker, TrackConfig, confidence
 
 log = logging.getLogger(__name__)
@@ -59,6 +60,8 @@ class DetectorConfig:
     memory_m: float = 0.075        # m, the curb points found in the last this many frames (moved by the ego
     memory_dz: float = 0.3         # m, motion) are curb too (stages.memory; 0: off; the fits never see them;
                                    # 5 / 0.075 chosen on 002 00-44 and the simulated tuning seeds)
+    threads: int = 2               # 2: the column search runs beside the ring search, the memory's search
+                                   # beside the fits (curbnet.worker; the same outputs, bit for bit); 1: in line
 
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
@@ -66,6 +69,7 @@ class DetectorConfig:
         require_non_negative(self, "detector", "fit_band_m", "support_m", "support_points", "queue_hold_m",
                              "memory_frames")
         require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
+        require(self.threads in (1, 2), "detector", f"threads is 1 or 2, got {self.threads}")
 
 
 @dataclass
@@ -187,6 +191,7 @@ class CurbDetector:
             raise CurbnetInputError(scan.source or scan.name or None, f"curb_score {np.shape(curb_score)} does not match the scan {scan.shape}")
         tm: dict[str, float] = {}
         clock = time.perf_counter()
+        pool = second_thread() if cfg.threads > 1 else None
 
         def lap(stage: str) -> None:
             nonlocal clock
@@ -234,7 +239,7 @@ class CurbDetector:
         feat_cfg, sure = cfg.features, None
         if road is not None and split is not None and not from_labels:
             feat_cfg, sure = replace(cfg.features, road_both=cfg.split.road_share), np.asarray(road, bool) & on_road
-        feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure)
+        feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure, pool)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():
             log.info("%s: no curb candidates", scan.name)
@@ -242,6 +247,11 @@ class CurbDetector:
 
         self._move_queue(scan, cell_points(scan.xyz, off_road))                        # (n_off, 3) m, sensor frame
         lap("registration")
+        # The memory's search needs only its points, now moved into this frame: it runs beside the
+        # queue and the fits. Cell by cell, so this frame's finds are taken out after (on_road & ~curb).
+        memory_job = None                                                   # future of (H, W) bool
+        if cfg.memory_frames > 0 and pool is not None:
+            memory_job = pool.submit(near_points, scan.xyz, on_road, self.memory.points(), cfg.memory_m, cfg.memory_dz)
 
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
         cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
@@ -284,7 +294,8 @@ class CurbDetector:
 
         if cfg.memory_frames > 0:
             # This frame's own finds are remembered, never what the memory marks (stages.memory).
-            remembered = near_points(scan.xyz, on_road & ~curb, self.memory.points(), cfg.memory_m, cfg.memory_dz)
+            remembered = (memory_job.result() & ~curb if memory_job is not None else
+                          near_points(scan.xyz, on_road & ~curb, self.memory.points(), cfg.memory_m, cfg.memory_dz))
             self.memory.add(cell_points(scan.xyz, curb))
             curb = curb | remembered
         lap("memory")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import logging
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +27,14 @@ GEOMETRIC_EXCLUDES = ("registration", "cnn")   # reported apart from the geometr
 
 def make_detector(kind: str, cfg: DetectorConfig, checkpoint: Path | None, threads: int):
     """The geometric detector on ground-truth labels ("gt"), the hybrid on RangeNet's predictions
-    ("model"), or the geometric detector on the ground model's split, without labels or network ("none")."""
+    ("model"), or the geometric detector on the ground model's split, without labels or network ("none").
+
+    threads : the CNN's threads; the geometric stages use at most this many too (config.threads,
+        at most 2: with 1, as in a process pool's workers, they run in line)
+    """
     if kind not in LABEL_MODES:
         raise ValueError(f"labels must be one of {LABEL_MODES}, got {kind!r}")
+    cfg = replace(cfg, threads=max(1, min(cfg.threads, threads)))
     if kind == "gt":
         return CurbDetector(cfg)
     if kind == "none":

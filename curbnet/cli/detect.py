@@ -18,8 +18,8 @@ from .args import positive_int
 
 SENSOR_HELP = ("sensor profile for KITTI .bin and plain .pcd/.ply input: pandar64, hdl64 or a profile YAML "
                "(default: hdl64 for .bin; for clouds sensor.yaml beside them, or one found from a ring field)")
-THREADS_HELP = ("threads for the CNN's forward (default: the cores this process may use, at most 2; 1 with --workers "
-                "or --scheduler; use 1 where other work keeps the cores busy)")
+THREADS_HELP = ("threads for the CNN's forward and the geometric stages (at most 2 there; default: the cores this "
+                "process may use, at most 2; 1 with --workers or --scheduler; use 1 where other work keeps the cores busy)")
 MAX_DEFAULT_THREADS = 2   # the 2-core machine the speed targets are set on
 
 

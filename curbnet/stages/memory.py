@@ -59,7 +59,7 @@ def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _near_kernel(xyz, cells, pts, lox, loy, g, nx, ny, radius, kz, out):
     """out[i] = cells[i] and some point of pts (P, 3) within radius of xyz[i] (z scaled by kz): the
     points counting-sorted into the (nx, ny) squares of side g from (lox, loy), each cell's 3 x 3

@@ -12,6 +12,7 @@ a line by itself.
 """
 from __future__ import annotations
 
+from concurrent.futures import Executor, Future
 from dataclasses import replace
 from typing import NamedTuple
 
@@ -70,7 +71,8 @@ def road_beyond(drivable: np.ndarray) -> np.ndarray:
 
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                   score: np.ndarray | None = None, raised: np.ndarray | None = None,
-                  drivable: np.ndarray | None = None, road: np.ndarray | None = None) -> CurbFeatures:
+                  drivable: np.ndarray | None = None, road: np.ndarray | None = None,
+                  pool: Executor | None = None) -> CurbFeatures:
     """Curb candidate cells, their feet (the curb's bottom edge, the points the fits use) and crossings.
 
     Parameters
@@ -87,6 +89,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         went on beyond, `road_beyond`) is no curb (features.road_both)
     road : optional (H, W) bool, cells known to be road (the hybrid: what its network surely calls
         road); without `raised` it replaces `road_beyond(drivable)` in features.road_both's test
+    pool : optional executor with a free worker (`curbnet.worker.second_thread`): the column search
+        runs on it beside the ring search (the same outputs, bit for bit); None: in line
 
     Returns
     -------
@@ -114,13 +118,10 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
             rd = road[rows].reshape(-1)
         elif drivable is not None:
             rd = road_beyond(drivable[rows]).reshape(-1)
-    ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
-                           None if scale is None else scale[idx], None, None if up is None else up[idx],
-                           None if rd is None else rd[idx])
-    parts = [(ring, idx, ring_of[ring.foot])]                   # (crossings, entry -> sub cell, line of each crossing)
-    if cfg.across_rings and h >= 3:
-        # Column by column: (M,) cells, columns, rows and (3, M) m points.
-        cell, col_of, row_of, col_p = line_entries(sub, sub_xyz, False)
+
+    def columns() -> tuple[LineCrossings, np.ndarray, np.ndarray]:
+        """Column by column: the crossings, their entries' cells and lines (rings first, so h + column)."""
+        cell, col_of, row_of, col_p = line_entries(sub, sub_xyz, False)   # (M,) cells, columns, rows; (3, M) m
         # Columns read the noise of their points' rings: a column holds too few points to measure its own.
         # Without classes nothing but the geometry guards them; column_height_min (off by default)
         # asks them for a larger step. Measured without labels (the hybrid), 5 cm -> 9 cm: against
@@ -133,9 +134,32 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         col_cfg = cfg if up is not None or cfg.column_height_min <= 0 else replace(
             cfg, height_min=max(cfg.height_min, cfg.column_height_min))
         col = line_candidates(col_p.T, col_of, col_of, w, False, col_cfg,
-                              None if scale is None else scale[cell], ring.noise[row_of],
+                              None if scale is None else scale[cell], lambda: ring_noise.result()[row_of],
                               None if up is None else up[cell], None if rd is None else rd[cell])
-        parts.append((col, cell, h + col_of[col.foot]))
+        return col, cell, h + col_of[col.foot]
+
+    # The column pass needs the rings' noise only at its height limits: on a second thread it
+    # does everything before them while the ring pass runs (the kernels release the GIL), and
+    # the rest once the ring pass has measured the noise.
+    ring_noise: Future = Future()                               # (h,) m, each ring's noise
+    with_columns = cfg.across_rings and h >= 3
+    column_job = pool.submit(columns) if with_columns and pool is not None else None
+    try:
+        ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
+                               None if scale is None else scale[idx], None, None if up is None else up[idx],
+                               None if rd is None else rd[idx], ring_noise.set_result)
+    except BaseException as err:
+        if not ring_noise.done():
+            ring_noise.set_exception(err)   # the column thread waits on it: let it end too
+        raise
+    if not ring_noise.done():               # the ring search ended before measuring it
+        ring_noise.set_result(ring.noise)
+    parts = [(ring, idx, ring_of[ring.foot])]                   # (crossings, entry -> sub cell, line of each crossing)
+    # Faces a ring runs along (each a line by itself: no agreement needed), while the columns finish.
+    runs = (face_runs(ring_p, ring_of, drivable[rows].reshape(-1)[idx], None if up is None else up[idx], cfg)
+            if drivable is not None and cfg.face_runs else np.zeros((0, 2), np.int64))   # (R, 2) entry ranges
+    if with_columns:
+        parts.append(column_job.result() if column_job is not None else columns())
     # One list of crossings from rings and columns: positions, lines, cells.
     offset = np.cumsum([0] + [c.peak.size for c, _, _ in parts])
     foot_cell = np.concatenate([to_cell[c.foot] for c, to_cell, _ in parts])          # (P,) sub cells
@@ -147,27 +171,24 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     from_ring = np.arange(cells.size) < ring.entries.size                            # (K,) bool
     rising = np.concatenate([c.rising for c, _, _ in parts])                         # (P,) bool
     face_cells = np.zeros(0, dtype=np.int64)                                        # (F,) sub cells on face runs
-    if drivable is not None and cfg.face_runs:
-        # Faces a ring runs along (each a line by itself: no agreement needed). With face_fit each run
-        # is one crossing whose cells are all fitted (its XY is the face), rising away from the ego
-        # (the ray stopped on it); else its cells are curb only, and the fits' inputs (feet, crossing
-        # weights) are those without face runs, bit for bit.
-        runs = face_runs(ring_p, ring_of, drivable[rows].reshape(-1)[idx], None if up is None else up[idx], cfg)  # (R, 2)
-        if runs.shape[0]:
-            length = runs[:, 1] - runs[:, 0]                                         # (R,) entries
-            run_entry = np.concatenate([np.arange(a, b) for a, b in runs])           # (sum,) ring entries
-            if not cfg.face_fit:
-                face_cells = idx[run_entry]
-            else:
-                run_xy = (np.add.reduceat(ring_p[:2, run_entry].T, np.cumsum(length) - length)
-                          / length[:, None])                                         # (R, 2) m, each run's centre
-                of = np.concatenate([of, keep.size + np.repeat(np.arange(runs.shape[0]), length)])
-                cells = np.concatenate([cells, idx[run_entry]])
-                ones = np.ones(run_entry.size, dtype=bool)
-                fit, from_ring = np.concatenate([fit, ones]), np.concatenate([from_ring, ones])
-                xy = np.concatenate([xy, run_xy])
-                keep = np.concatenate([keep, np.ones(runs.shape[0], dtype=bool)])
-                rising = np.concatenate([rising, np.ones(runs.shape[0], dtype=bool)])
+    if runs.shape[0]:
+        # With face_fit each face run is one crossing whose cells are all fitted (its XY is the face),
+        # rising away from the ego (the ray stopped on it); else its cells are curb only, and the fits'
+        # inputs (feet, crossing weights) are those without face runs, bit for bit.
+        length = runs[:, 1] - runs[:, 0]                                         # (R,) entries
+        run_entry = np.concatenate([np.arange(a, b) for a, b in runs])           # (sum,) ring entries
+        if not cfg.face_fit:
+            face_cells = idx[run_entry]
+        else:
+            run_xy = (np.add.reduceat(ring_p[:2, run_entry].T, np.cumsum(length) - length)
+                      / length[:, None])                                         # (R, 2) m, each run's centre
+            of = np.concatenate([of, keep.size + np.repeat(np.arange(runs.shape[0]), length)])
+            cells = np.concatenate([cells, idx[run_entry]])
+            ones = np.ones(run_entry.size, dtype=bool)
+            fit, from_ring = np.concatenate([fit, ones]), np.concatenate([from_ring, ones])
+            xy = np.concatenate([xy, run_xy])
+            keep = np.concatenate([keep, np.ones(runs.shape[0], dtype=bool)])
+            rising = np.concatenate([rising, np.ones(runs.shape[0], dtype=bool)])
     if score is not None and cfg.score_gate > 0:   # the score is evidence: no gate unless asked for
         gate = np.asarray(score)[rows].reshape(-1) >= cfg.score_gate                 # (h*W,) bool
         ok = keep[of] & gate[cells]

@@ -34,7 +34,7 @@ from .agreement import principal_stds
 from .config import FeatureConfig
 
 # agreement's formula for the spread of a point set about its line, compiled for the kernel.
-_principal_stds = njit(cache=True)(principal_stds)
+_principal_stds = njit(cache=True, nogil=True)(principal_stds)
 
 
 @njit(cache=True, inline="always")
@@ -52,7 +52,7 @@ def _height(p: np.ndarray, j: int, r_ref: float) -> float:
     return (r_ref - rho) * (-p[2, j] / rho)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _road_range(p: np.ndarray, line: np.ndarray, road: np.ndarray, k: int, d: int, smax: float,
                 ref_m: float, buf: np.ndarray) -> float:
     """Median ground range (m) of the contiguous drivable entries k, k-d, k-2d, ... within ref_m of
@@ -79,7 +79,7 @@ def _road_range(p: np.ndarray, line: np.ndarray, road: np.ndarray, k: int, d: in
     return np.median(buf[:n])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: np.ndarray, smax: float, gap: float,
                     ref_m: float, lead_m: float, h_on: float, h_min: float, h_max: float, tol: float, len_min: float,
                     max_len: float, share_min: float):

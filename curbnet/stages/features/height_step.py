@@ -36,7 +36,7 @@ side windows and step, feet) are compiled loops (`kernels`), one per line set.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Callable, NamedTuple
 
 import numpy as np
 
@@ -159,7 +159,8 @@ def _peaks(delta: np.ndarray, limit, half: tuple, floor: float, cfg: FeatureConf
 def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring: bool,
                     cfg: FeatureConfig, scale: np.ndarray | None = None,
                     noise: np.ndarray | None = None, raised: np.ndarray | None = None,
-                    road: np.ndarray | None = None) -> LineCrossings:
+                    road: np.ndarray | None = None,
+                    noise_ready: Callable[[np.ndarray], None] | None = None) -> LineCrossings:
     """Curb crossings among points ordered along lines.
 
     Parameters
@@ -169,11 +170,16 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     scale : optional (M,) float > 0, per-entry factor on the lower limits (height step, height std,
         smoothness): below 1 relaxes them (a confident CNN), above 1 tightens them
     noise : optional (M,) m, each entry's noise for the lower limit and the foot (columns take
-        their rings'); None: each line's own, measured here (`road_line.line_noise`)
+        their rings'), or a callable returning it, called once when the noise is first needed (so
+        a column pass can start before its rings' noise is known); None: each line's own,
+        measured here (`road_line.line_noise`)
     raised : optional (M,) bool, the entry's class may be a curb's raised side (sidewalk, ground);
         with raised_share > 0 the raised side window must hold at least that share of such entries
     road : optional (M,) bool, the ground model's road (without classes): with road_both > 0 a step
         whose both side windows hold that share of it is no curb; unused when `raised` is given
+    noise_ready : optional, called with the lines' noise (L,) m as soon as it is measured (before
+        the peaks; a column pass on another thread waits for it); not called when the search ends
+        before (then the noise is `LineCrossings.noise`, zeros)
 
     Returns
     -------
@@ -238,8 +244,12 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     if noise is None:
         line_sigma = line_noise(resid[0], line[resid[1]], n_lines)   # (L,) m
         noise = line_sigma[line]                               # (M,) m per entry
+        if noise_ready is not None:
+            noise_ready(line_sigma)
     else:
         line_sigma = np.zeros(n_lines)
+        if callable(noise):
+            noise = np.asarray(noise())                         # (M,) m, e.g. the rings' (may wait for them)
     # No step below the lowest height limit can pass or outrank one that does.
     if rows is None:
         delta, at = step, (lambda e: e)                         # (M,) m, step per entry

@@ -56,7 +56,7 @@ def _edge(ramp: np.ndarray, x: float, j: int) -> tuple[int, int]:
     return int(math.ceil(1.0 / d * e + float(j))), j
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def window_edges(ramp: np.ndarray, q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """(D, Q) int64 entry index of q + d for each offset d (m) and query q (m, any order; sorted is fastest).
 
@@ -74,7 +74,7 @@ def window_edges(ramp: np.ndarray, q: np.ndarray, offsets: np.ndarray) -> np.nda
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def line_arc_kernel(x: np.ndarray, y: np.ndarray, z: np.ndarray, line: np.ndarray, col: np.ndarray,
                     width: int, ring: bool, k: float, slack: float, gap_max: float, step_min: float,
                     step_max: float, jump_max: float, line_break: float):
@@ -131,7 +131,7 @@ def line_arc_kernel(x: np.ndarray, y: np.ndarray, z: np.ndarray, line: np.ndarra
     return same, cont | step, s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def line_sums_kernel(s: np.ndarray, same: np.ndarray, z: np.ndarray, ay: np.ndarray, raised: np.ndarray):
     """One pass of prefix sums over M entries (road_line.LineSums, |y| and raised-class counts).
 
@@ -174,7 +174,7 @@ def line_sums_kernel(s: np.ndarray, same: np.ndarray, z: np.ndarray, ay: np.ndar
     return u, c
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def thin_kernel(s: np.ndarray, spacing: float) -> np.ndarray:
     """(R,) entries, the first of each spacing-metre bin floor(s / spacing) of sorted s (arc_tables' reference)."""
     m = s.shape[0]
@@ -190,7 +190,7 @@ def thin_kernel(s: np.ndarray, spacing: float) -> np.ndarray:
     return out[:n]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def arc_tables(s: np.ndarray, spacing_a: float, spacing_b: float):
     """From sorted arc s (M,) m, in one pass: the ramp s + i 1e-9 (M,) m (line_windows.WindowEdges)
     and thin_kernel(s, spacing) for two spacings (m; 0 or less: empty), (R_a,) and (R_b,) entries.
@@ -224,7 +224,7 @@ def _thin_step(si: float, spacing: float, i: int, prev: float, out: np.ndarray, 
     return n + (b != prev), b
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def line_noise_kernel(resid: np.ndarray, line: np.ndarray, n_lines: int, bin_m: float, n_bins: int) -> np.ndarray:
     """road_line.line_noise: per line the histogram median of its finite residuals resid (Q,) m
     (bins of bin_m, the last open), the first bin where the running count reaches (n + 1) // 2,
@@ -260,7 +260,7 @@ def line_noise_kernel(resid: np.ndarray, line: np.ndarray, n_lines: int, bin_m: 
     return med
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, raised: np.ndarray, c: np.ndarray,
                     far: float) -> np.ndarray:
     """The entries of rows (all when empty) with both a raised-class and an other entry within +-far (m)
@@ -306,7 +306,7 @@ def class_edge_rows(ramp: np.ndarray, s: np.ndarray, rows: np.ndarray, raised: n
     return out[:n]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _side_fit(c: np.ndarray, i0: int, i1: int, max_slope: float):
     """Least-squares line over entries [i0, i1) from the prefix sums c (line_sums_kernel's),
     as road_line.side_fit: n, mean u, mean z, clipped slope, centred S_uu (inf: degenerate), residual std.
@@ -330,7 +330,7 @@ def _side_fit(c: np.ndarray, i0: int, i1: int, max_slope: float):
     return n, mu, mz, beta, (suu if ok else np.inf), resid
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def side_fits(c: np.ndarray, i0: np.ndarray, i1: np.ndarray, max_slope: float):
     """The road lines (mean u, mean z, clipped slope) of P windows [i0, i1) from the prefix sums
     c (M+1, 8): road_line.side_fit's mean_u, mean_z and beta (_side_fit), (P,) each."""
@@ -341,7 +341,7 @@ def side_fits(c: np.ndarray, i0: np.ndarray, i1: np.ndarray, max_slope: float):
     return mu, mz, beta
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def road_line_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, bad: np.ndarray, near: float, far: float,
                    min_pts: int, max_slope: float, flatter: float, inward_weight: float, outward_rise: bool):
     """Side windows and road-line step of Q entries at arc q, in one pass (line_windows.SideWindows.build
@@ -404,7 +404,7 @@ def road_line_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, bad: np.ndarr
     return win, enough, vals, road_after
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def find_feet_kernel(x: np.ndarray, y: np.ndarray, z: np.ndarray, u: np.ndarray, line: np.ndarray,
                      peak: np.ndarray, road_after: np.ndarray, mean_u: np.ndarray, mean_z: np.ndarray,
                      beta: np.ndarray, tol: np.ndarray, k_max: int, reach: float):
@@ -451,7 +451,7 @@ def find_feet_kernel(x: np.ndarray, y: np.ndarray, z: np.ndarray, u: np.ndarray,
     return foot, found
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def line_entries(sub: np.ndarray, xyz: np.ndarray, by_rows: bool):
     """The on-road cells of the (h, W) road rows as entries along lines, in one pass.
 
@@ -482,7 +482,7 @@ def line_entries(sub: np.ndarray, xyz: np.ndarray, by_rows: bool):
     return cell, line, other, p
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def spread_candidates(fr: np.ndarray, fc: np.ndarray, on_road: np.ndarray, marked: np.ndarray, rows: int,
                       cols: int) -> np.ndarray:
     """(C,) int64 flat cells, ascending, within +-rows rings and +-cols columns (azimuth wrapping) of
@@ -523,7 +523,7 @@ def within_ball(dx: float, dy: float, dz: float, radius: float) -> bool:
     return math.sqrt(d2) <= radius
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarray:
     """(C,) bool: some point of feet (F, 3) float64 lies within radius (m) of each point of cand (C, 3)
     float64, both in curb_foot.spread_cells' scaled metres. What scipy's cKDTree nearest-neighbour
@@ -554,7 +554,7 @@ def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarra
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def foot_points_kernel(x: np.ndarray, y: np.ndarray, z: np.ndarray, u: np.ndarray, line: np.ndarray,
                        foot: np.ndarray, found: np.ndarray, road_after: np.ndarray, mean_u: np.ndarray,
                        mean_z: np.ndarray, beta: np.ndarray, step: np.ndarray, tol: np.ndarray, k_max: int,
@@ -623,7 +623,7 @@ def foot_points_kernel(x: np.ndarray, y: np.ndarray, z: np.ndarray, u: np.ndarra
     return f, located, ent[:n].copy(), own[:n].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def before_resid_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, near: float, far: float, min_pts: int,
                       max_slope: float):
     """The before window's fit residual std (m) of Q entries at arc q whose side windows both hold
@@ -643,7 +643,7 @@ def before_resid_rows(ramp: np.ndarray, q: np.ndarray, c: np.ndarray, near: floa
     return resid, enough
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, noise: np.ndarray,
                     scale: np.ndarray, win: np.ndarray, se: np.ndarray, road_after: np.ndarray, grade: np.ndarray,
                     step: np.ndarray, ramp: np.ndarray, sq: np.ndarray, cs: np.ndarray, height_min: float,
@@ -717,7 +717,7 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def neighbour_sums(pairs: np.ndarray, xy: np.ndarray, line: np.ndarray) -> np.ndarray:
     """(7, P) sums over each of P points' neighbours, itself included (agreement.line_agreement):
     count, count on other lines, x, y, x^2, x y, y^2.

@@ -1,0 +1,29 @@
+"""One second thread per process for stage work whose inner loops release the GIL.
+
+The geometric stages are compiled kernels (numba, `nogil=True`) joined by short NumPy steps; on
+two cores the column search runs beside the ring search (`stages.features.curb_features`) and
+the curb memory's search beside the fits (`detector.CurbDetector`). Outputs are the same, bit for
+bit, as in line (each computation is the same; only when it runs changes).
+"""
+from __future__ import annotations
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+_POOL: tuple[int, ThreadPoolExecutor] | None = None   # (pid, its executor)
+
+
+NAME = "curbnet-stages"
+
+
+def second_thread() -> ThreadPoolExecutor | None:
+    """This process's one worker thread: a new one after a fork (a forked child inherits the
+    executor but not its thread, and would wait on it forever); None on that thread itself (work
+    it submitted to itself would wait forever too)."""
+    global _POOL
+    if threading.current_thread().name.startswith(NAME):
+        return None
+    if _POOL is None or _POOL[0] != os.getpid():
+        _POOL = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix=NAME))
+    return _POOL[1]

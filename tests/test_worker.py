@@ -1,0 +1,65 @@
+"""The geometric stages on two threads (curbnet.worker) give what they give in line, bit for bit."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from curbnet import worker
+from curbnet.classes import ON_ROAD_IDS
+from curbnet.errors import CurbnetInputError
+from curbnet.detector import CurbDetector, DetectorConfig, LabelFreeDetector
+from curbnet.stages.features import FeatureConfig, curb_features
+import curbnet.stages.features as features_mod
+from synthetic_scan import make_scan
+
+sim = pytest.importorskip("curbnet.sim")
+
+RESULT_ARRAYS = ("curb", "curb_points", "left", "right", "left_inliers", "right_inliers", "left_tracked",
+                 "right_tracked", "left_cov", "right_cov")
+
+
+def _run(detector_cls, threads: int, scans):
+    det = detector_cls(replace(DetectorConfig(), threads=threads))
+    return [det.process(s) for s in scans]
+
+
+@pytest.mark.parametrize("detector_cls", [CurbDetector, LabelFreeDetector])
+def test_two_threads_give_the_outputs_of_one(detector_cls):
+    # Parked cars: column crossings, the memory and the queue all take part.
+    scans = [s for s, _ in sim.simulate("parked-cars", 8, 1)]
+    one, two = _run(detector_cls, 1, scans), _run(detector_cls, 2, scans)
+    assert sum(int(r.curb.sum()) for r in one) > 100      # a test that can fail: there is work to compare
+    for a, b in zip(one, two):
+        for name in RESULT_ARRAYS:
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        assert len(a.segments) == len(b.segments)
+        assert all(np.array_equal(p, q) for p, q in zip(a.segments, b.segments))
+
+
+def test_a_failing_ring_search_ends_the_column_search_too(monkeypatch):
+    scan = make_scan(noise=0.01)
+    on_road = scan.valid & np.isin(scan.labels, ON_ROAD_IDS)
+    orig = features_mod.line_candidates
+
+    def ring_fails(p, line, col, width, ring, *args, **kwargs):
+        if ring:
+            raise RuntimeError("ring search failed")
+        return orig(p, line, col, width, ring, *args, **kwargs)
+
+    monkeypatch.setattr(features_mod, "line_candidates", ring_fails)
+    pool = worker.second_thread()
+    with pytest.raises(RuntimeError, match="ring search failed"):
+        curb_features(scan.xyz, on_road, FeatureConfig(), pool=pool)
+    # The column job did not hang on the rings' noise: the worker takes new work at once.
+    assert pool.submit(lambda: 7).result(timeout=10) == 7
+
+
+def test_the_worker_thread_does_not_submit_to_itself():
+    pool = worker.second_thread()
+    assert pool is worker.second_thread()
+    assert pool.submit(worker.second_thread).result(timeout=10) is None
+
+
+def test_threads_is_one_or_two():
+    with pytest.raises(CurbnetInputError, match="threads"):
+        replace(DetectorConfig(), threads=3).check()
