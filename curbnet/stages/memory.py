@@ -23,6 +23,7 @@ from .queue import CandidateQueue
 
 GRID_MIN_M = 0.15             # m, the search grid's squares are at least this wide (and radius_m)...
 GRID_MAX_SQUARES = 1_000_000  # ...and at most this many (wider squares over a wide extent)
+REACH_SLACK = 1e-9            # 1 and m, the searched disc's widening against rounding (_any_near)
 
 
 def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m: float, dz_m: float) -> np.ndarray:
@@ -45,7 +46,7 @@ def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m
     if points.shape[0] == 0 or not cells.any():
         return out
     # The points binned on an XY grid of squares at least radius_m wide: a point within reach of a
-    # cell lies in the 3 x 3 squares around the cell's own. Squares no finer than GRID_MIN_M, and no
+    # cell lies in one of the (at most 2 x 2) squares the cell's disc touches. Squares no finer than GRID_MIN_M, and no
     # more than GRID_MAX_SQUARES of them (bounded memory however wide the points spread).
     lo = points[:, :2].min(axis=0)                                 # (2,) m
     extent = np.ptp(points[:, :2], axis=0)                         # (2,) m
@@ -62,8 +63,8 @@ def near_points(xyz: np.ndarray, cells: np.ndarray, points: np.ndarray, radius_m
 @njit(cache=True, nogil=True)
 def _near_kernel(xyz, cells, pts, lox, loy, g, nx, ny, radius, kz, out):
     """out[i] = cells[i] and some point of pts (P, 3) within radius of xyz[i] (z scaled by kz): the
-    points counting-sorted into the (nx, ny) squares of side g from (lox, loy), each cell's 3 x 3
-    squares searched (kernels.within_ball: a KD-tree's arithmetic)."""
+    points counting-sorted into the (nx, ny) squares of side g from (lox, loy), the squares each
+    cell's disc touches searched (kernels.within_ball: a KD-tree's arithmetic)."""
     n_p = pts.shape[0]
     start = np.zeros(nx * ny + 1, dtype=np.int64)          # (nx ny + 1,) each square's first point
     square = np.empty(n_p, dtype=np.int64)
@@ -88,10 +89,16 @@ def _near_kernel(xyz, cells, pts, lox, loy, g, nx, ny, radius, kz, out):
 
 @njit(inline="always")
 def _any_near(x, y, z, sx, sy, sz, start, lox, loy, g, nx, ny, radius):
-    """Some point in the 3 x 3 squares around (x, y) lies within radius of (x, y, z)."""
-    ix, iy = int(math.floor((x - lox) / g)), int(math.floor((y - loy) / g))
-    for ax in range(max(ix - 1, 0), min(ix + 2, nx)):
-        for ay in range(max(iy - 1, 0), min(iy + 2, ny)):
+    """Some point in the squares that the disc of radius around (x, y) touches lies within radius of
+    (x, y, z). The disc is widened by REACH_SLACK, so that a point within radius lies in those squares
+    however x - radius rounds. As g >= radius it touches at most 2 x 2 squares: on the KITTI frame
+    (75k cells, 18k points of 5 frames) 3.1-3.5 ms against 4.1-4.5 ms for the 3 x 3 around the
+    cell's own square (a grid of radius-wide squares took 4.0 ms: more squares to walk)."""
+    reach = radius * (1.0 + REACH_SLACK) + REACH_SLACK
+    ax0, ax1 = max(int(math.floor((x - reach - lox) / g)), 0), min(int(math.floor((x + reach - lox) / g)), nx - 1)
+    ay0, ay1 = max(int(math.floor((y - reach - loy) / g)), 0), min(int(math.floor((y + reach - loy) / g)), ny - 1)
+    for ax in range(ax0, ax1 + 1):
+        for ay in range(ay0, ay1 + 1):
             c = ax * ny + ay
             for j in range(start[c], start[c + 1]):
                 if within_ball(x - sx[j], y - sy[j], z - sz[j], radius):
