@@ -39,6 +39,17 @@ seeds, within 30 m: road cells called road / sidewalk and Ground called road):
   road with 2-5 % sidewalk. With features.road_both it lost recall on streets no tuning saw (see
   there), so neither is the default yet.
 
+`face_grade` (off by default) asks a link that passes as flat from the last cell to be flat from
+the run's base too (no higher above its ground line than face_grade times the distance from it,
+plus flat_tol): a wall or a car beside an HDL-64E is hit by rows 2-4 cm apart at one range, and
+pairs of those pass the flat test within the range noise, so the base creeps up the face. On the
+simulated HDL-64E driveways street (tuning seed 100) it took Road Barrier called ground 52 % -> 4 %
+and Car 17 % -> 1 %, with road and sidewalk unchanged; on Pandar64 streets and 002 no class moved
+by more than 0.005. The detector without labels rose on the six HDL-64E tuning streets (mean F1
+0.686 -> 0.718; the hybrid 0.693 -> 0.717), hardly moved on the Pandar64 ones (0.752 -> 0.753) and
+on 002 (00-44 0.390 -> 0.370 through one false fit that came earlier, the hybrid 0.366 -> 0.367);
+its one look at the generalization sets failed its rule (README), so it stays off.
+
 Rows that look above `max_elevation_deg` are never ground. Cost: ~30 operations on 1,856-wide
 rows per row below the horizon (47 on the Pandar64), a few ms a frame.
 
@@ -85,6 +96,9 @@ class GroundConfig:
     road_under_harmonics: int = 0     # the virtual cell's height follows the columns' first cells around the ego:
                                       # a trimmed fit of this many azimuth harmonics (`road_under`; 0: off, the plane
                                       # at the estimated sensor height; 4 measured in the module docstring)
+    face_grade: float = 0.0           # 1, a link flat from the last cell is not flat when it lies higher above the
+                                      # run's base than this times its distance from the base, plus flat_tol: it climbs
+                                      # a face sampled every few cm (a wall beside the HDL-64E; 0: off)
     first_road_step: float = 0.03     # m, road_step of a column's first link, from the virtual cell under the sensor
                                       # (placed 3-15 cm too low past a crown: 002 frames 00-47); 0.2 keeps
                                       # more road, with sidewalk too (measured in the module docstring)
@@ -95,6 +109,7 @@ class GroundConfig:
                 "ground", "min_range >= 0 m, sensor_height >= 0 m, height_near_m > min_range")
         require(self.road_step > 0 and self.first_road_step >= self.road_step and 0 <= self.road_under_harmonics <= 16,
                 "ground", "road_step > 0 m, first_road_step >= road_step, 0 <= road_under_harmonics <= 16")
+        require(self.face_grade >= 0, "ground", f"face_grade >= 0, got {self.face_grade}")
         require(self.max_slope >= 0 and self.flat_tol > 0 and self.max_dev >= self.flat_tol and self.obstacle_height > 0,
                 "ground", "max_slope >= 0, flat_tol > 0 m, max_dev >= flat_tol, obstacle_height > 0 m")
 
@@ -300,7 +315,7 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
         walk_columns(z, r, usable, f(cfg.init_tol), f(cfg.init_slope), f(cfg.init_max), grade, f(cfg.flat_tol), f(cfg.slope_tol), f(cfg.max_dev),
                      f(cfg.flat_max_grade), f(0.01), f(-cfg.back_tol), f(cfg.obstacle_height), f(cfg.grade_min_dr),
                      f(cfg.max_slope), f(cfg.burst_m), f(cfg.road_step), f(cfg.first_road_step), f(cfg.foot_m), f(cfg.foot_lift),
-                     g, wk, rd, lift)
+                     f(cfg.face_grade), g, wk, rd, lift)
     else:
         init_slack = np.minimum(cfg.init_tol + cfg.init_slope * r[:n], cfg.init_max)   # (n, W) m, against the virtual cell
         _walk_numpy(z, r, usable, init_slack, grade, cfg, g, wk, rd, lift)
@@ -332,6 +347,7 @@ def _walk_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, init_slack: np
     cap, reach, road_step = np.float32(cfg.max_dev), np.float32(cfg.burst_m), np.float32(cfg.road_step)
     first_step = np.float32(cfg.first_road_step)
     steep, noise = np.float32(cfg.flat_max_grade), np.float32(0.01)
+    face_grade = np.float32(cfg.face_grade)
     back, obstacle, min_dr = np.float32(-cfg.back_tol), np.float32(cfg.obstacle_height), np.float32(cfg.grade_min_dr)
     f32 = lambda: np.empty(w, np.float32)                      # noqa: E731  (W,) scratch, reused every row
     b8 = lambda: np.empty(w, bool)                              # noqa: E731
@@ -361,7 +377,12 @@ def _walk_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, init_slack: np
         np.maximum(db, 0, out=db)
         np.subtract(zi, z_base, out=zb)                         # m above the run's base
         np.multiply(grade, db, out=t1)
-        np.subtract(zb, t1, out=t1)
+        np.subtract(zb, t1, out=t1)                             # m above the base's ground line
+        if face_grade > 0:
+            # a link flat from the last cell, but far up from the base for its distance, climbs a face
+            np.multiply(db, face_grade, out=t2)
+            t2 += tol
+            flat &= t1 <= t2
         np.abs(t1, out=t1)
         np.multiply(db, spread, out=t2)
         t2 += tol

@@ -25,7 +25,7 @@ FIRST, ON_ROAD, OPEN_OVER, OPEN_WALL = 1, 2, 4, 8
 
 @njit(cache=True, nogil=True, error_model="numpy")   # numpy: x / 0 is inf, not an exception
 def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spread, cap, steep, noise, back, obstacle,
-                 min_dr, max_grade, reach, road_step, first_step, foot_m, foot_lift, ground, weak, road,
+                 min_dr, max_grade, reach, road_step, first_step, foot_m, foot_lift, face_grade, ground, weak, road,
                  height):
     """The walk of every column, nearest row first, then bursts and feet; fills the outputs.
 
@@ -45,9 +45,9 @@ def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spre
     init_tol, init_slope, init_max : float32, the tolerance of a column's first ground cell against
         the virtual cell: min(init_tol + init_slope * r, init_max), m
     grade0 : (W,) float32 1, the road plane's grade along each column's azimuth
-    tol .. foot_lift : float32 scalars, GroundConfig's flat_tol, slope_tol, max_dev, flat_max_grade,
+    tol .. face_grade : float32 scalars, GroundConfig's flat_tol, slope_tol, max_dev, flat_max_grade,
         1 cm, -back_tol, obstacle_height, grade_min_dr, max_slope, burst_m, road_step, first_road_step,
-        foot_m, foot_lift
+        foot_m, foot_lift, face_grade
     ground, weak, road : (n, W) bool outputs; height : (n, W) float32 m output (above the run's base);
         all in the scan's row order (row i is walk row n - 1 - i)
     """
@@ -91,7 +91,10 @@ def walk_columns(z, r, usable, init_tol, init_slope, init_max, grade0, tol, spre
             slack = min(init_tol + init_slope * ri, init_max) if fst else slack
             db = max(ri - rbs, zero)
             zb = zi - zbs                      # m above the run's base (z_base is z of the base row)
-            flat = u & ((abs(rise_s) <= slack) | (abs(zb - gr * db) <= min(db * spread + tol, cap)))
+            above = zb - gr * db               # m above the base's ground line
+            # a link flat from the last cell, but far up from the base for its distance, climbs a face
+            onward = (face_grade <= zero) | (above <= db * face_grade + tol)
+            flat = u & (((abs(rise_s) <= slack) & onward) | (abs(above) <= min(db * spread + tol, cap)))
             low = zb <= obstacle
             free = u & (not flat)
             step = free & low

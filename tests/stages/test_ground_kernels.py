@@ -52,8 +52,22 @@ def test_compiled_walk_equals_numpy_on_noise_and_other_settings():
     xyz[~valid] = np.nan
     for cfg in (GroundConfig(), GroundConfig(sensor_height=1.7, flat_tol=0.05, obstacle_height=0.2,
                                              back_tol=0.3, burst_m=3.0, foot_m=1.0, foot_lift=0.02,
-                                             first_road_step=0.2, road_under_harmonics=4)):
+                                             first_road_step=0.2, road_under_harmonics=4),
+                GroundConfig(face_grade=1.0), GroundConfig(face_grade=0.3, flat_tol=0.05)):
         assert_same(xyz, valid, cfg)
+
+
+def test_compiled_walk_equals_numpy_with_face_grade_beside_a_wall():
+    # A barrier 3.4 m beside the HDL-64E, its rows 2-4 cm apart up the face: face_grade takes it off the ground.
+    from curbnet.sim import simulate
+    frames = list(simulate("driveways", 20, 100, sensor="hdl64"))
+    for scan, _ in frames[10:16:5]:
+        cfg = GroundConfig(face_grade=1.0)
+        assert_same(scan.xyz, scan.valid, cfg)
+        barrier = scan.valid & (scan.labels == 11)
+        before = column_ground(scan.xyz, scan.valid, GroundConfig()).ground & barrier
+        after = column_ground(scan.xyz, scan.valid, cfg).ground & barrier
+        assert after.sum() < 0.2 * before.sum() and before.sum() > 500, (before.sum(), after.sum())
 
 
 def test_compiled_first_row_below_equals_numpy(pandaset_seq):
