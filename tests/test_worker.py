@@ -63,3 +63,24 @@ def test_the_worker_thread_does_not_submit_to_itself():
 def test_threads_is_one_or_two():
     with pytest.raises(CurbnetInputError, match="threads"):
         replace(DetectorConfig(), threads=3).check()
+
+
+def _detect_in_child(queue):
+    from synthetic_scan import make_scan as mk
+    r = CurbDetector().process(mk(noise=0.01))
+    queue.put(int(r.curb.sum()))
+
+
+def test_a_forked_child_gets_a_thread_of_its_own():
+    import multiprocessing as mp
+    worker.second_thread().submit(lambda: None).result(timeout=10)   # the parent's thread exists
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    child = ctx.Process(target=_detect_in_child, args=(q,))
+    child.start()
+    child.join(60)
+    alive = child.is_alive()
+    if alive:
+        child.kill()
+    assert not alive, "the child hung on the parent's worker thread"
+    assert q.get(timeout=5) == int(CurbDetector().process(make_scan(noise=0.01)).curb.sum())
