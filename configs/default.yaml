@@ -143,6 +143,7 @@ fitting:  # FitConfig (curbnet.stages.fitting)
   max_points: 1000  # points scored per hypothesis; more are subsampled (seeded)
   seed: 0  # RANSAC random seed
   track_window: 0.0  # m, while a side is tracked only points this close to the track fit (0: off)
+  track_hypothesis: true  # while a side is tracked, its curve is one more RANSAC hypothesis (wins only when it scores higher)
   inner_bin: 2.0  # m, x bins in which only the innermost curb points are kept...
   inner_keep: 1.0  # m, ...those within this of the bin's smallest |y| (0: off)
 tracking:  # TrackConfig (curbnet.stages.tracking)

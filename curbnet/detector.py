@@ -276,7 +276,8 @@ class CurbDetector:
                 # finds nothing there for max_misses frames is dropped and the search opens again.
                 mask &= np.abs(pts[:, 1] - np.polyval(track.x[:3, 0], pts[:, 0])) <= cfg.fitting.track_window
             mask[mask] = innermost(pts[mask, :2], cfg.fitting)
-            coef, inl = ransac_quadratic(pts[mask, :2], cfg.fitting, wts[mask])
+            extra = track.x[:3, 0][None] if track is not None and cfg.fitting.track_hypothesis else None
+            coef, inl = ransac_quadratic(pts[mask, :2], cfg.fitting, wts[mask], extra)
             if not np.isfinite(coef).all():
                 log.debug("%s: no %s curb fit", scan.name, side)
             sel = np.zeros(pts.shape[0], dtype=bool)

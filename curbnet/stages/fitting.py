@@ -36,6 +36,7 @@ class FitConfig:
     max_points: int = 1000        # points scored per hypothesis; more are subsampled (seeded)
     seed: int = 0                 # RANSAC random seed
     track_window: float = 0.0     # m, while a side is tracked only points this close to the track fit (0: off)
+    track_hypothesis: bool = True   # while a side is tracked, its curve is one more RANSAC hypothesis (README)
     inner_bin: float = 2.0        # m, x bins in which only the innermost curb points are kept...
     inner_keep: float = 1.0       # m, ...those within this of the bin's smallest |y| (0: off)
 
@@ -69,14 +70,16 @@ def innermost(xy: np.ndarray, cfg: FitConfig) -> np.ndarray:
     return ay <= low[b] + cfg.inner_keep
 
 
-def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None = None,
+                     extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Robust fit of y = a x^2 + b x + c.
 
     Parameters
     ----------
     xy : (N, 2) float metres, sensor frame
     weights : optional (N,) float >= 0, per-point weights
+    extra : optional (E, 3) hypotheses (a, b, c) scored beside the random ones (the track's curve):
+        one wins only where it scores strictly higher than every random one
 
     Returns
     -------
@@ -97,6 +100,8 @@ def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None 
     if not good.any():
         return none
     coef = np.linalg.solve(v[good], y[picks[good]][..., None])[..., 0]                   # (K', 3)
+    if extra is not None and len(extra):
+        coef = np.concatenate([coef, np.asarray(extra, np.float64).reshape(-1, 3)])
     plausible = (np.abs(coef[:, 0]) <= cfg.max_curvature) & (np.abs(coef[:, 1]) <= cfg.max_slope)
     if not plausible.any():
         return none

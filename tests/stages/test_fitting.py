@@ -131,3 +131,17 @@ def test_design_rows_match_stack():
                 row[k] = 1.0 / std
                 want = np.vstack([want, row])
         assert np.array_equal(_design(x, w, cfg), want)
+
+
+def test_an_extra_hypothesis_wins_only_when_it_scores_higher():
+    xy, n = _points()
+    plain, inl_plain = ransac_quadratic(xy, FitConfig())
+    # A worse extra curve changes nothing: the random draws and the winner stay.
+    worse, inl_worse = ransac_quadratic(xy, FitConfig(), extra=np.array([[0.0, 0.0, 12.0]]))
+    assert np.array_equal(plain, worse) and np.array_equal(inl_plain, inl_worse)
+    # With too few hypotheses to find the curve, the true curve given as an extra one wins.
+    few = FitConfig(iterations=1, seed=3)
+    lost, _ = ransac_quadratic(xy, few)
+    found, inl = ransac_quadratic(xy, few, extra=np.array([[0.004, 0.05, 5.0]]))
+    assert not np.allclose(lost, [0.004, 0.05, 5.0], atol=[5e-4, 0.01, 0.05])
+    assert np.allclose(found, [0.004, 0.05, 5.0], atol=[5e-4, 0.01, 0.05]) and inl[:n].mean() > 0.9
