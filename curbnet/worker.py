@@ -11,10 +11,8 @@ import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
+NAME = "curbnet-stages"                                # the worker thread's name prefix
 _POOL: tuple[int, ThreadPoolExecutor] | None = None   # (pid, its executor)
-
-
-NAME = "curbnet-stages"
 
 
 def second_thread() -> ThreadPoolExecutor | None:
