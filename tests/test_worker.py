@@ -84,3 +84,18 @@ def test_a_forked_child_gets_a_thread_of_its_own():
         child.kill()
     assert not alive, "the child hung on the parent's worker thread"
     assert q.get(timeout=5) == int(CurbDetector().process(make_scan(noise=0.01)).curb.sum())
+
+
+def test_the_cnn_decodes_the_same_on_one_thread_and_two():
+    from curbnet.hybrid import HybridDetector
+    det = HybridDetector()
+    pred = det.predictor
+    scan, _ = next(iter(sim.simulate("curve", 1, 3)))
+    ground = det.detector.ground_of(scan)
+    out = {}
+    for threads in (1, 2):
+        pred.threads = threads
+        out[threads] = pred.predict_all(scan, ground, scan.valid)
+    assert (out[1].labels > 0).sum() > 1000
+    for name in ("labels", "curb", "confidence"):
+        assert np.array_equal(getattr(out[1], name), getattr(out[2], name)), name
