@@ -28,7 +28,7 @@ from .stages.roi import (RoadSplit, RoiConfig, SplitConfig, cell_points, class_m
                          split_from_labels)
 from .stages.segments import SegmentConfig, curb_segments, on_fit
 from .scan import Scan
-from .worker import second_thread
+from .worker import beside, second_thread
 from .stages.tracking import CurbTracker, TrackConfig, confidence
 
 log = logging.getLogger(__name__)
@@ -249,9 +249,8 @@ class CurbDetector:
         lap("registration")
         # The memory's search needs only its points, now moved into this frame: it runs beside the
         # queue and the fits. Cell by cell, so this frame's finds are taken out after (on_road & ~curb).
-        memory_job = None                                                   # future of (H, W) bool
-        if cfg.memory_frames > 0 and pool is not None:
-            memory_job = pool.submit(near_points, scan.xyz, on_road, self.memory.points(), cfg.memory_m, cfg.memory_dz)
+        remembered = (beside(pool, near_points, scan.xyz, on_road, self.memory.points(), cfg.memory_m, cfg.memory_dz)
+                      if cfg.memory_frames > 0 else None)                   # getter of (H, W) bool
 
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
         cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
@@ -293,12 +292,11 @@ class CurbDetector:
             curb = curb | self._near_fits(scan.xyz, on_road, fits, inliers)
         lap("fitting")
 
-        if cfg.memory_frames > 0:
+        if remembered is not None:
             # This frame's own finds are remembered, never what the memory marks (stages.memory).
-            remembered = (memory_job.result() & ~curb if memory_job is not None else
-                          near_points(scan.xyz, on_road & ~curb, self.memory.points(), cfg.memory_m, cfg.memory_dz))
+            marked = remembered() & ~curb
             self.memory.add(cell_points(scan.xyz, curb))
-            curb = curb | remembered
+            curb = curb | marked
         lap("memory")
 
         # The crossings off both side fits are the other curbs of the scene.

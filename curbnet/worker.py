@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
+from typing import Callable, TypeVar
+
+T = TypeVar("T")
 
 NAME = "curbnet-stages"                                # the worker thread's name prefix
 _POOL: tuple[int, ThreadPoolExecutor] | None = None   # (pid, its executor)
@@ -25,3 +28,11 @@ def second_thread() -> ThreadPoolExecutor | None:
     if _POOL is None or _POOL[0] != os.getpid():
         _POOL = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix=NAME))
     return _POOL[1]
+
+
+def beside(pool: Executor | None, fn: Callable[..., T], *args) -> Callable[[], T]:
+    """Start fn(*args) on the pool, beside what the caller does next; returns its result's getter.
+    Without a pool fn runs in line, when the getter is called (so it may wait for work done before)."""
+    if pool is None:
+        return lambda: fn(*args)
+    return pool.submit(fn, *args).result

@@ -24,6 +24,7 @@ from .curb_foot import spread_cells
 from .face_runs import face_runs
 from .height_step import LineCrossings, line_candidates
 from .kernels import line_entries
+from ...worker import beside
 from .ring_continuity import sorted_search, step_jumps, vertical_continuity
 from ..roi import road_rows
 
@@ -143,7 +144,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     # the rest once the ring pass has measured the noise.
     ring_noise: Future = Future()                               # (h,) m, each ring's noise
     with_columns = cfg.across_rings and h >= 3
-    column_job = pool.submit(columns) if with_columns and pool is not None else None
+    column_result = beside(pool, columns) if with_columns else None   # in line: called after the rings
     try:
         ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
                                None if scale is None else scale[idx], None, None if up is None else up[idx],
@@ -158,8 +159,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     # Faces a ring runs along (each a line by itself: no agreement needed), while the columns finish.
     runs = (face_runs(ring_p, ring_of, drivable[rows].reshape(-1)[idx], None if up is None else up[idx], cfg)
             if drivable is not None and cfg.face_runs else np.zeros((0, 2), np.int64))   # (R, 2) entry ranges
-    if with_columns:
-        parts.append(column_job.result() if column_job is not None else columns())
+    if column_result is not None:
+        parts.append(column_result())
     # One list of crossings from rings and columns: positions, lines, cells.
     offset = np.cumsum([0] + [c.peak.size for c, _, _ in parts])
     foot_cell = np.concatenate([to_cell[c.foot] for c, to_cell, _ in parts])          # (P,) sub cells
