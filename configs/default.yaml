@@ -80,6 +80,7 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   agree_tol_from: 10.0  # m, range where the extra line tolerance starts
   across_rings: true  # also search along columns (curbs the rings run parallel to)
   column_height_min: 0.0  # m, without classes (the ground model's split) the column search's height_min (0: height_min, the default): no class test guards the columns then, and a crown or cross-slope along a sideways column passes 5 cm. 0.09 raised no-label F1 on real streets (002 00-44 0.366 -> 0.491, SemanticKITTI 0.223 -> 0.267) and lost it on simulated parked cars (unseen parked-driveways 0.670 -> 0.633): an option, not the default (curbnet/stages/features/__init__.py)
+  column_rise_ratio: 0.75  # 1, without classes (the ground model's split) a column's raised side window may climb, by its own slope beyond the road's grade over its length, at most this x the step: a ramp or a grade change reads as a step above the road line but keeps climbing, a curb's raised side is nearly level (road_line.raised_climbs; 0: off). Rings, and columns with classes, never take the test
   eval_spacing_m: 0.08  # m, along rings the step is evaluated at most this often (0: every point)
   road_slope_max: 0.15  # 1, the road side's slope along a line is clipped to +-this
   road_flatter: 0.02  # 1, the road side is the flatter one: at most this much steeper than the raised side

@@ -349,9 +349,9 @@ def test_before_resid_rows_match_the_side_windows():
     assert np.array_equal(resid[enough], want, equal_nan=True)
 
 
-def _ref_limit(c, q, p, sums, noise, scale, w, edges, rl, c_raised, cfg):
+def _ref_limit(c, q, p, sums, noise, scale, w, edges, rl, c_raised, cfg, rise_ratio=0.0):
     """height_step.line_candidates' lower limits as NumPy computed them (road_line's functions)."""
-    from curbnet.stages.features.road_line import levels_off, sides_cover, step_limit
+    from curbnet.stages.features.road_line import levels_off, raised_climbs, sides_cover, step_limit
     lim = step_limit(rl.se[q], noise[c], np.hypot(p[c, 0], p[c, 1]), cfg)
     if scale is not None:
         lim = lim * scale[c]
@@ -366,13 +366,17 @@ def _ref_limit(c, q, p, sums, noise, scale, w, edges, rl, c_raised, cfg):
         n_r, n_d = np.maximum(r1 - r0, 1), np.maximum(d1 - d0, 1)
         ok &= window_sum(c_raised, r0, r1) >= cfg.raised_share * n_r
         ok &= n_d - window_sum(c_raised, d0, d1) >= cfg.raised_share * n_d
+    if rise_ratio > 0:
+        ok &= ~raised_climbs(sums, w, q, rl.road_after[q], rl.grade[q], rl.step[q], rise_ratio, cfg)
     return np.where(ok, lim, np.inf)
 
 
-@pytest.mark.parametrize("cfg", [FeatureConfig(), FeatureConfig(level_needs_outer=True, side_cover=0.9),
-                                 FeatureConfig(level_ratio=0.0, side_cover=0.0, raised_share=0.0, height_min_per_m=0.0),
-                                 FeatureConfig(raised_share=0.9, height_min=0.0, step_t=30.0)])
-def test_step_limit_rows_match_road_line(cfg):
+# rise: the column test's ratio (road_line.raised_climbs; the kernel takes it for columns without classes)
+@pytest.mark.parametrize("cfg, rise", [(FeatureConfig(), 0.0), (FeatureConfig(level_needs_outer=True, side_cover=0.9), 0.0),
+                                       (FeatureConfig(level_ratio=0.0, side_cover=0.0, raised_share=0.0, height_min_per_m=0.0), 0.0),
+                                       (FeatureConfig(raised_share=0.9, height_min=0.0, step_t=30.0), 0.0),
+                                       (FeatureConfig(), 0.75), (FeatureConfig(level_ratio=0.0), 0.2)])
+def test_step_limit_rows_match_road_line(cfg, rise):
     from curbnet.stages.features.height_step import road_line_windows
     p, line, col = _rings(12)
     same, _, s = line_arc(p, line, col, 1856, True, cfg)
@@ -387,14 +391,23 @@ def test_step_limit_rows_match_road_line(cfg):
     for scale in (None, rng.uniform(0.5, 1.5, s.size)):
         q = np.sort(rng.choice(rows.size, 800, replace=False))          # candidate positions among the rows
         c = rows[q]
-        want = _ref_limit(c, q, p, sums, noise, scale, w, edges, rl, csum[:, 6] if cfg.raised_share > 0 else None, cfg)
+        want = _ref_limit(c, q, p, sums, noise, scale, w, edges, rl, csum[:, 6] if cfg.raised_share > 0 else None, cfg,
+                          rise)
         got = K.step_limit_rows(c, q, p[:, 0].copy(), p[:, 1].copy(), sums.u, noise,
                                 np.zeros(0) if scale is None else scale, np.stack([w.b0, w.b1, w.a0, w.a1]), rl.se,
                                 rl.road_after, rl.grade, rl.step, edges.ramp, edges.q, csum, cfg.height_min,
                                 cfg.step_t, cfg.height_min_per_m, cfg.height_min_from, cfg.side_cover, cfg.side_near,
                                 cfg.side_far, cfg.level_ratio, cfg.min_side_points, cfg.level_needs_outer,
-                                cfg.raised_share)
+                                cfg.raised_share, 0.0, rise, cfg.road_slope_max)
         assert np.array_equal(got, want)
+        if rise > 0:                                                   # the test bites on these rings
+            plain = K.step_limit_rows(c, q, p[:, 0].copy(), p[:, 1].copy(), sums.u, noise,
+                                      np.zeros(0) if scale is None else scale, np.stack([w.b0, w.b1, w.a0, w.a1]),
+                                      rl.se, rl.road_after, rl.grade, rl.step, edges.ramp, edges.q, csum,
+                                      cfg.height_min, cfg.step_t, cfg.height_min_per_m, cfg.height_min_from,
+                                      cfg.side_cover, cfg.side_near, cfg.side_far, cfg.level_ratio,
+                                      cfg.min_side_points, cfg.level_needs_outer, cfg.raised_share)
+            assert (np.isinf(got) & np.isfinite(plain)).any()
         assert np.isfinite(got).any() and (cfg.level_ratio == 0 or not np.isfinite(got).all())   # tests off: all pass
 
 

@@ -166,8 +166,26 @@ def test_a_road_turning_uphill_is_no_curb():
     hill = lambda y: 0.03 * y + 0.12 * np.maximum(y - 6.0, 0)          # noqa: E731
     _, (curb, _) = _line(hill, y)
     assert not curb.any()
-    off = FeatureConfig(level_ratio=0.0)
-    assert _line(hill, y, off)[1][0].any()                            # without the test it would be
+    off = FeatureConfig(level_ratio=0.0, column_rise_ratio=0.0)
+    assert _line(hill, y, off)[1][0].any()                            # without the tests it would be
+    assert not _line(hill, y, FeatureConfig(level_ratio=0.0))[1][0].any()   # the raised window climbs too
+
+
+def test_a_ramp_along_a_column_is_no_curb_but_a_curb_on_a_sloped_road_is():
+    # 002 frame 34, without labels: a column climbs 8 % for 2.3 m from a flat road to a car's
+    # shadow (the car itself off-road, so nothing lies beyond). It stands above the road line by
+    # 9 cm, but the raised side keeps climbing inside its own window (road_line.raised_climbs).
+    y = np.arange(2.0, 7.3, 0.35)                                     # a sparse column, 0.35 m a ring gap
+    noise = np.random.default_rng(5).normal(0, 0.003, y.size)
+    ramp = lambda y: 0.08 * np.maximum(y - 5.0, 0) + noise           # noqa: E731
+    assert not _line(ramp, y)[1][0].any()
+    assert _line(ramp, y, FeatureConfig(column_rise_ratio=0.0))[1][0].any()   # without the test it would be
+    # A 6 cm curb at a gutter: the road falls 4 % towards it, the sidewalk rises 2 % away.
+    curb = lambda y: np.where(y < 5.0, -0.04 * (y - 5.0), 0.06 + 0.02 * (y - 5.0))   # noqa: E731
+    p, (found, _) = _line(lambda y: curb(y) + noise, y)
+    assert found.any() and np.all(np.abs(p[found, 1] - 5.0) < 0.4)   # across a ring gap: a candidate, no foot
+    p, (_, fit) = _line(curb, np.arange(2.0, 9.0, 0.05))              # dense: its foot is fitted
+    assert fit.any() and np.all(np.abs(p[fit, 1] - 5.0) < 0.15)
 
 
 def test_a_foot_across_a_ring_gap_is_not_fitted():

@@ -41,6 +41,10 @@ class FeatureConfig:
                                      # default): no class test guards the columns then, and a crown or a
                                      # cross-slope along a sideways column passes 5 cm. 0.09 helps real streets
                                      # and costs simulated parked cars (features/__init__.py): not the default
+    column_rise_ratio: float = 0.75  # 1, without classes a column's raised side window may climb (its own slope beyond
+                                     # the road's grade, over its length) at most this x the step: a ramp or a grade
+                                     # change is no curb (road_line.raised_climbs; 0: off; rings, and columns with
+                                     # classes, never take the test)
     eval_spacing_m: float = 0.08     # m, along rings the step is evaluated at most this often (0: every point)
     road_slope_max: float = 0.15     # 1, the road side's slope along a line is clipped to +-this
     road_flatter: float = 0.02       # 1, the road side is the flatter one: at most this much steeper than the raised side
@@ -96,7 +100,7 @@ class FeatureConfig:
                              "smoothness_min", "height_std_min", "continuity_slack", "step_min", "foot_band_m",
                              "agree_m", "agree_tol", "agree_extent", "spread_m", "spread_dz", "agree_tol_per_m", "agree_tol_from", "eval_spacing_m", "road_flatter",
                              "inward_weight", "level_ratio", "foot_noise_k", "foot_refits", "foot_gap_m",
-                             "column_height_min")
+                             "column_height_min", "column_rise_ratio")
         require(0 <= self.score_min <= self.score_confident <= 1, "features",
                 f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
         require(0 <= self.raised_share <= 1 and 0 <= self.side_cover <= 1 and 0 <= self.road_both <= 1, "features",

@@ -208,6 +208,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     z = np.ascontiguousarray(p[:, 2])                           # (M,) m
     # Prefix sums over all entries in one pass: u (arc from the line start), u^2, z, u z, z^2, |y|, raised.
     road_both = float(cfg.road_both) if (road is not None and raised is None) else 0.0
+    # Columns without classes: nothing else tells a ramp from a curb there (road_line.raised_climbs).
+    rise_ratio = float(cfg.column_rise_ratio) if not ring and raised is None else 0.0
     if raised is not None:
         raised = np.asarray(raised, bool)
     elif road_both > 0:
@@ -270,7 +272,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
                                float(cfg.step_t), float(cfg.height_min_per_m), float(cfg.height_min_from),
                                float(cfg.side_cover), float(cfg.side_near), float(cfg.side_far),
                                float(cfg.level_ratio), int(cfg.min_side_points), bool(cfg.level_needs_outer),
-                               share, road_both)
+                               share, road_both, rise_ratio, float(cfg.road_slope_max))
     # One peak per crossing: a step is the largest passing one within +-side_far (a gutter seen
     # from the crown side 1-2 m before the face is the same curb).
     peak = _peaks(delta, limit, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg)   # (P,) entries

@@ -649,7 +649,7 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
                     step: np.ndarray, ramp: np.ndarray, sq: np.ndarray, cs: np.ndarray, height_min: float,
                     step_t: float, per_m: float, from_m: float, side_cover: float, near: float, far: float,
                     level_ratio: float, min_pts: int, needs_outer: bool, raised_share: float,
-                    road_both: float = 0.0) -> np.ndarray:
+                    road_both: float = 0.0, rise_ratio: float = 0.0, max_slope: float = 0.15) -> np.ndarray:
     """The lower limits of C candidate entries c, at positions q among the R rows of the side windows
     win (4, R) (road_line_rows'), inf where a test fails, in one pass (height_step.line_candidates'
     limit: road_line.step_limit, times scale, where road_line.sides_cover, road_line.levels_off and
@@ -661,7 +661,8 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
     row; sq (R,) m the rows' arc (ramp's entries of sq -+ 2 side_far bound the outer windows);
     cs (M+1, 8) prefix sums (line_sums_kernel; column 6 the raised classes, used with raised_share > 0,
     or without classes the ground model's road, used with road_both > 0: a step whose both side
-    windows hold that share of it fails).
+    windows hold that share of it fails); rise_ratio > 0: road_line.raised_climbs (slopes clipped
+    to +-max_slope, as the road lines').
     Queries come sorted (c sorted): the outer windows' edges walk (_edge).
     """
     n_c = c.shape[0]
@@ -713,6 +714,12 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
             # both sides (a crown, a cross-slope change) is no curb
             n_b, n_a = max(b1 - b0, 1), max(a1 - a0, 1)
             ok = ok and not ((cs[b1, 6] - cs[b0, 6]) >= road_both * n_b and (cs[a1, 6] - cs[a0, 6]) >= road_both * n_a)
+        if rise_ratio > 0 and ok:
+            # raised_climbs: the raised side window's own slope, away from the road, beyond the road's grade
+            i0, i1 = (b0, b1) if after else (a0, a1)
+            beta = _side_fit(cs, i0, i1, max_slope)[3]
+            rise = -beta if after else beta
+            ok = (rise - max(grade[r], 0.0)) * (far - near) <= rise_ratio * step[r]
         out[k] = lim if ok else np.inf
     return out
 

@@ -198,6 +198,29 @@ def levels_off(sums: LineSums, edges, w: SideWindows, pos: np.ndarray, road_afte
     return np.where(o1 - o0 < cfg.min_side_points, not cfg.level_needs_outer, flat)
 
 
+def raised_climbs(sums: LineSums, w: SideWindows, pos: np.ndarray, road_after: np.ndarray, grade: np.ndarray,
+                  step: np.ndarray, ratio: float, cfg: FeatureConfig) -> np.ndarray:
+    """(Q,) bool: the raised side window itself climbs, so the step is a ramp or a grade change.
+
+    A road that steepens (a ramp up to a driveway or a car's shadow, a cross street's crown seen
+    along a column) stands above the road side's own line as a curb's raised side does, and more
+    so the farther out it is measured. A curb's raised side (a sidewalk, a median) is nearly
+    level: it falls towards the road or rises by a sidewalk's cross-slope (2 %). The raised
+    window's own line, beta_R (slope away from the road, clipped as the road lines'), may climb
+    over the window's length at most ratio times the step more than the road's grade does:
+
+        (beta_R - max(grade, 0)) (side_far - side_near) <= ratio * step
+
+    pos (Q,) positions among the windows w; road_after, grade (1, towards the raised side) and
+    step (m): (Q,) each, of those positions.
+    """
+    wp = w.take(pos)
+    i0, i1 = np.where(road_after, wp.b0, wp.a0), np.where(road_after, wp.b1, wp.a1)   # raised side window
+    beta = side_fit(sums, i0, i1, cfg.road_slope_max).beta     # (Q,) 1, along the line
+    rise = np.where(road_after, -beta, beta)                   # (Q,) 1, away from the road
+    return (rise - np.maximum(grade, 0.0)) * (cfg.side_far - cfg.side_near) > ratio * step
+
+
 def sides_cover(sums: LineSums, w: SideWindows, pos: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
     """(Q,) bool: both side windows of entries pos hold points over at least side_cover of their length.
 
