@@ -12,7 +12,9 @@ What a source adds is the difference to the run without it: true cells (TP) and 
 the false ones split by their true class. The test frames (50-79) are never run here.
 
 Measured 2026-12-17 on the shipped defaults: the column search adds 195 TP and 1992 FP on 00-44
-(of 1256 / 3056 in all; nearly all the FP on Road), 64 TP and 143 FP on 45-49.
+(of 1256 / 3056 in all; nearly all the FP on Road), 64 TP and 143 FP on 45-49. With
+features.column_rise_ratio 0.75 (the default since that evening): 173 TP and 911 FP on 00-44 (of
+1230 / 1907), 59 TP and 47 FP on 45-49 (of 135 / 53).
 """
 from __future__ import annotations
 
