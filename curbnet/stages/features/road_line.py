@@ -202,9 +202,9 @@ def raised_climbs(sums: LineSums, w: SideWindows, pos: np.ndarray, road_after: n
                   step: np.ndarray, ratio: float, cfg: FeatureConfig) -> np.ndarray:
     """(Q,) bool: the raised side window itself climbs, so the step is a ramp or a grade change.
 
-    A road that steepens (a ramp up to a driveway or a car's shadow, a cross street's crown seen
-    along a column) stands above the road side's own line as a curb's raised side does, and more
-    so the farther out it is measured. A curb's raised side (a sidewalk, a median) is nearly
+    A road that steepens away from the road side (a ramp up to a driveway or into a car's shadow,
+    a hill) stands above the road side's own line as a curb's raised side does, and more so the
+    farther out it is measured. A curb's raised side (a sidewalk, a median) is nearly
     level: it falls towards the road or rises by a sidewalk's cross-slope (2 %). The raised
     window's own line, beta_R (slope away from the road, clipped as the road lines'), may climb
     over the window's length at most ratio times the step more than the road's grade does:
