@@ -675,6 +675,8 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
         e, r = c[k], q[k]
         b0, b1, a0, a1 = win[0, r], win[1, r], win[2, r], win[3, r]
         after = road_after[r]
+        r0, r1 = (b0, b1) if after else (a0, a1)                # raised side window
+        d0, d1 = (a0, a1) if after else (b0, b1)                # road side window
         # step_limit: np.maximum(height_min, v) (NaN propagates as there)
         v = step_t * noise[e] * se[r]
         lim = v if (v > height_min or v != v) else height_min
@@ -690,22 +692,19 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
             ok = span_b >= need and span_a >= need
         if level_ratio > 0:
             # levels_off: the raised side's window and the one beyond it.
-            i0, i1 = (b0, b1) if after else (a0, a1)
             if after:
                 o0, j0 = _edge(ramp, sq[r] + -2 * far, j0)
                 o1 = b0
             else:
                 o0 = a1
                 o1, j1 = _edge(ramp, sq[r] + 2 * far, j1)
-            n_in, n_out = max(i1 - i0, 1), max(o1 - o0, 1)
-            z_in, z_out = (cs[i1, 2] - cs[i0, 2]) / n_in, (cs[o1, 2] - cs[o0, 2]) / n_out
-            u_in, u_out = (cs[i1, 0] - cs[i0, 0]) / n_in, (cs[o1, 0] - cs[o0, 0]) / n_out
+            n_in, n_out = max(r1 - r0, 1), max(o1 - o0, 1)
+            z_in, z_out = (cs[r1, 2] - cs[r0, 2]) / n_in, (cs[o1, 2] - cs[o0, 2]) / n_out
+            u_in, u_out = (cs[r1, 0] - cs[r0, 0]) / n_in, (cs[o1, 0] - cs[o0, 0]) / n_out
             excess = (z_out - z_in) - max(grade[r], 0.0) * abs(u_out - u_in)
             flat = excess <= level_ratio * step[r]
             ok = ok and ((not needs_outer) if o1 - o0 < min_pts else flat)
         if raised_share > 0:
-            r0, r1 = (b0, b1) if after else (a0, a1)            # raised side window
-            d0, d1 = (a0, a1) if after else (b0, b1)            # road side window
             n_r, n_d = max(r1 - r0, 1), max(d1 - d0, 1)
             ok = ok and (cs[r1, 6] - cs[r0, 6]) >= raised_share * n_r
             ok = ok and n_d - (cs[d1, 6] - cs[d0, 6]) >= raised_share * n_d
@@ -716,8 +715,7 @@ def step_limit_rows(c: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray, 
             ok = ok and not ((cs[b1, 6] - cs[b0, 6]) >= road_both * n_b and (cs[a1, 6] - cs[a0, 6]) >= road_both * n_a)
         if rise_ratio > 0 and ok:
             # raised_climbs: the raised side window's own slope, away from the road, beyond the road's grade
-            i0, i1 = (b0, b1) if after else (a0, a1)
-            beta = _side_fit(cs, i0, i1, max_slope)[3]
+            beta = _side_fit(cs, r0, r1, max_slope)[3]
             rise = -beta if after else beta
             ok = (rise - max(grade[r], 0.0)) * (far - near) <= rise_ratio * step[r]
         out[k] = lim if ok else np.inf
