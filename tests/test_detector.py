@@ -149,6 +149,28 @@ def test_no_labels_means_the_ground_model_split():
     assert "split" in r.timings
 
 
+def test_without_labels_a_sidewalks_back_edge_is_no_curb():
+    # The simulated curve street has a verge (Ground) behind its sidewalks, 10-15 cm higher: a ring
+    # crossing the sidewalk's back edge sees a step there. Without classes it lies on the curb's
+    # raised top (features.back_edge_m): its cells go, the curb's stay (frame 1, no memory of it).
+    from dataclasses import replace
+    from scipy.spatial import cKDTree
+    from curbnet import sim
+    from curbnet.classes import GROUND
+    from curbnet.detector import LabelFreeDetector
+    scan, truth = list(sim.simulate("curve", 2, 100))[1]
+    counts = []
+    for back_edge_m in (12.0, 0.0):
+        cfg = DetectorConfig()
+        cfg = replace(cfg, features=replace(cfg.features, back_edge_m=back_edge_m), memory_frames=0)
+        curb = LabelFreeDetector(cfg).process(scan).curb & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= 30)
+        d = cKDTree(scan.xyz[truth.curb].astype(float)).query(scan.xyz[curb].astype(float))[0]   # (N,) m
+        counts.append(((d <= 0.15).sum(), ((scan.labels[curb] == GROUND) & (d > 0.5)).sum()))
+    (on_curb, verge), (on_curb_off, verge_off) = counts
+    assert on_curb == on_curb_off > 500
+    assert verge_off > 100 and verge < 0.4 * verge_off, counts
+
+
 def test_registration_failure_clears_queue(caplog):
     det = CurbDetector()
     scans = list(straight_sequence(3))

@@ -407,3 +407,40 @@ def test_without_classes_the_columns_need_a_larger_step(monkeypatch):
     assert 0 < n_strict < n_plain                            # the columns' 7 cm crossings are gone
     assert curb(strict, True) == curb(plain, True)           # with classes nothing changes
     assert seen == [(True, 0.05), (False, 0.05)]
+
+
+def test_beyond_raised_marks_a_second_step_up_but_not_the_curb_beyond_a_median():
+    from curbnet.stages.features.height_step import beyond_raised
+    s = np.arange(40.0)                                               # (M,) m of arc, one entry a metre
+    one = np.zeros(40, np.int64)
+
+    def marked(peaks, after, line=one, reach=12.0, apart=2.4):
+        return beyond_raised(np.array(peaks), np.array(after), line, s, reach, apart).tolist()
+
+    # road, the curb up at 5, the sidewalk, its back edge up at 9: the second is no curb
+    assert marked([5, 9], [False, False]) == [False, True]
+    assert marked([9, 13], [True, True]) == [True, False]             # the same seen from the other end
+    # a median: up at 5, down to the road at 8, the far curb up at 14: every step stays
+    assert marked([5, 8, 14], [False, True, False]) == [False, False, False]
+    assert marked([5, 6], [False, False]) == [False, False]           # within side_far: one crossing
+    assert marked([5, 20], [False, False]) == [False, False]          # beyond reach
+    two = np.repeat([0, 1], 20)
+    assert marked([15, 25], [False, False], line=two) == [False, False]   # other lines
+
+
+def test_without_classes_a_sidewalks_back_edge_is_no_curb():
+    # Along one line: road, a 15 cm curb at 5 m, a 3 m sidewalk, a 10 cm step up to a verge at 8 m.
+    # Both are steps; without classes the second lies on the first one's raised top and is marked
+    # (dropped after the line agreement). With classes the class test decides (nothing marked).
+    from curbnet.stages.features import line_candidates
+    y = np.arange(2.0, 11.0, 0.05)
+    zero = np.zeros(y.size, np.int64)
+    noise = np.random.default_rng(6).normal(0, 0.003, y.size)
+    p = np.column_stack([np.full(y.size, 10.0), y, np.where(y < 5.0, 0.0, 0.15) + np.where(y < 8.0, 0.0, 0.10) + noise])
+    c = line_candidates(p, zero, zero, 1856, False, FeatureConfig())
+    at = p[c.peak, 1]
+    assert np.sum(np.abs(at - 5.0) < 0.3) >= 1 and np.sum(np.abs(at - 8.0) < 0.3) >= 1, np.round(at, 2)
+    assert c.beyond.tolist() == (np.abs(at - 8.0) < 0.3).tolist()
+    assert not line_candidates(p, zero, zero, 1856, False, FeatureConfig(back_edge_m=0.0)).beyond.any()
+    with_classes = line_candidates(p, zero, zero, 1856, False, FeatureConfig(), raised=y >= 5.0)
+    assert not with_classes.beyond.any()

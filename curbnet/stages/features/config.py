@@ -41,6 +41,9 @@ class FeatureConfig:
                                      # default): no class test guards the columns then, and a crown or a
                                      # cross-slope along a sideways column passes 5 cm. 0.09 helps real streets
                                      # and costs simulated parked cars (features/__init__.py): not the default
+    back_edge_m: float = 12.0        # m, without classes a step on the raised side of the next step on its road
+                                     # side, side_far to this far along the line, is no curb: a sidewalk's back
+                                     # edge (height_step.beyond_raised; dropped after the line agreement; 0: off)
     column_rise_ratio: float = 0.75  # 1, without classes a column's raised side window may climb (its own slope beyond
                                      # the road's grade, over its length) at most this x the step: a ramp or a grade
                                      # change is no curb (road_line.raised_climbs; 0: off; rings, and columns with
@@ -100,7 +103,7 @@ class FeatureConfig:
                              "smoothness_min", "height_std_min", "continuity_slack", "step_min", "foot_band_m",
                              "agree_m", "agree_tol", "agree_extent", "spread_m", "spread_dz", "agree_tol_per_m", "agree_tol_from", "eval_spacing_m", "road_flatter",
                              "inward_weight", "level_ratio", "foot_noise_k", "foot_refits", "foot_gap_m",
-                             "column_height_min", "column_rise_ratio")
+                             "column_height_min", "column_rise_ratio", "back_edge_m")
         require(0 <= self.score_min <= self.score_confident <= 1, "features",
                 f"0 <= score_min <= score_confident <= 1, got {self.score_min}, {self.score_confident}")
         require(0 <= self.raised_share <= 1 and 0 <= self.side_cover <= 1 and 0 <= self.road_both <= 1, "features",

@@ -65,11 +65,12 @@ class LineCrossings(NamedTuple):
     of_peak: np.ndarray     # (K,) int64, the crossing (0..P-1) each entry belongs to
     fit: np.ndarray         # (K,) bool, the entry is a foot or lower-face point (what the fits use)
     noise: np.ndarray       # (L,) m, each line's measured noise (residual std of its road-line fits; 0 when given)
+    beyond: np.ndarray | None = None   # (P,) bool, the step lies beyond another's raised side (features.back_edge_m)
 
     @classmethod
     def empty(cls, n_lines: int = 0) -> "LineCrossings":
         i, b = np.zeros(0, np.int64), np.zeros(0, bool)
-        return cls(i, i, np.zeros(0), b, i, i, b, np.zeros(n_lines))
+        return cls(i, i, np.zeros(0), b, i, i, b, np.zeros(n_lines), b)
 
     def masks(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """(M,) bool curb entries and (M,) bool fit entries."""
@@ -156,6 +157,40 @@ def _peaks(delta: np.ndarray, limit, half: tuple, floor: float, cfg: FeatureConf
     return c[dc >= local_max]
 
 
+def beyond_raised(peak: np.ndarray, after: np.ndarray, line: np.ndarray, s: np.ndarray, reach: float,
+                  apart: float) -> np.ndarray:
+    """(P,) bool, peaks that lie on another peak's raised side: the next peak on their road side
+    (same line, more than `apart` and at most `reach` m of arc away) has its road side away from
+    them, so the surface between is that step's raised top.
+
+    The ego road's curb is the first step up from the road along a line; a second one beyond it
+    with no step between (a sidewalk's back edge up to a verge or a planter) is not. The curb
+    beyond a median is: the median's far side steps down to the road again, and that step is the
+    next peak on the curb's road side. Peaks within `apart` (side_far: one crossing's windows, as
+    a face the HDL-64E's rows hit two or three times) are the same crossing.
+
+    Without labels on the simulated tuning curve (Pandar64, seed 100), 4208 of the 7000 false curb
+    cells lay on the Ground at the sidewalk's back edge (looked at). Dropped before the line
+    agreement, such peaks let other crossings there agree (on an HDL-64E intersection, frame 0:
+    1187 -> 1966 false cells), so `curb_features` drops them after it.
+
+    peak (P,) entries in increasing order; after (P,) bool, the road lies after the peak; line (M,)
+    line ids; s (M,) m, arc along the lines.
+    """
+    p = peak.size
+    out = np.zeros(p, dtype=bool)
+    if p < 2:
+        return out
+    same = line[peak[1:]] == line[peak[:-1]]                    # (P-1,) consecutive peaks share a line
+    gap = s[peak[1:]] - s[peak[:-1]]                            # (P-1,) m of arc between them
+    near = same & (gap > apart) & (gap <= reach)                # (P-1,) ...another crossing, within reach
+    # road after peak i: its road-side neighbour is i+1, beyond whose raised side i lies if its road is after too
+    out[:-1] |= after[:-1] & near & after[1:]
+    # road before peak i: the neighbour is i-1, whose road must lie before it
+    out[1:] |= ~after[1:] & near & ~after[:-1]
+    return out
+
+
 def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring: bool,
                     cfg: FeatureConfig, scale: np.ndarray | None = None,
                     noise: np.ndarray | None = None, raised: np.ndarray | None = None,
@@ -210,6 +245,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     road_both = float(cfg.road_both) if (road is not None and raised is None) else 0.0
     # Columns without classes: nothing else tells a ramp from a curb there (road_line.raised_climbs).
     rise_ratio = float(cfg.column_rise_ratio) if not ring and raised is None else 0.0
+    raised_free = raised is None                                # no classes: the geometry alone decides
     if raised is not None:
         raised = np.asarray(raised, bool)
     elif road_both > 0:
@@ -289,8 +325,12 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     if peak.size == 0:
         return none
     k = at(peak)                                                # (P,) positions in rows
-    wk = w.take(k)
     after = road_after[k]                                       # (P,) the road lies after the peak
+    # Without classes, a step beyond the raised side of another (a sidewalk's back edge) is marked,
+    # and dropped after the line agreement (before it, its absence would change its neighbours').
+    beyond = (beyond_raised(peak, after, line, s, float(cfg.back_edge_m), float(cfg.side_far))
+              if cfg.back_edge_m > 0 and raised_free else np.zeros(peak.size, dtype=bool))
+    wk = w.take(k)
     # The ego road's curbs rise away from it (|y| grows from the road side to the raised side):
     # a step down beyond a sidewalk (to lower ground) or up onto a median's far side is no foot
     # of the ego road's curb.
@@ -326,4 +366,4 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     b_ent = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
     return LineCrossings(peak, foot, delta[peak], rising, np.concatenate([b_ent, f_ent]),
                          np.concatenate([b_of, f_of]),
-                         np.concatenate([np.zeros(b_ent.size, bool), np.ones(f_ent.size, bool)]), line_sigma)
+                         np.concatenate([np.zeros(b_ent.size, bool), np.ones(f_ent.size, bool)]), line_sigma, beyond)
