@@ -168,7 +168,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     foot_cell = np.concatenate([to_cell[c.foot] for c, to_cell, _ in parts])          # (P,) sub cells
     xy = sub_xyz.reshape(-1, 3)[foot_cell, :2].astype(np.float64)                                  # (P, 2) m
     keep = line_agreement(xy, np.concatenate([ln for _, _, ln in parts]), cfg)       # (P,) bool
-    if cfg.back_edge_m > 0:   # steps beyond another's raised side are no curb (agreed on with them)
+    if cfg.back_edge_m > 0:   # steps on another's raised top (height_step.beyond_raised) go only now: the
+                              # agreement saw them, so their neighbours keep the verdict they had with them
         keep &= ~np.concatenate([np.zeros(c.peak.size, bool) if c.beyond is None else c.beyond for c, _, _ in parts])
     cells = np.concatenate([to_cell[c.entries] for c, to_cell, _ in parts])          # (K,) sub cells
     of = np.concatenate([c.of_peak + o for (c, _, _), o in zip(parts, offset)])      # (K,) crossing
