@@ -33,6 +33,7 @@ ground:  # GroundConfig (curbnet.stages.ground): the label-free split, used when
   road_step: 0.03  # m, a rise above the ground's line this high ends the ego's road in a column (the road angles' road surface)
   road_under_harmonics: 0  # the virtual cell under the sensor follows the columns' first cells around the ego: a trimmed fit of this many azimuth harmonics (0: off, one plane at the estimated sensor height; 4 measured in curbnet/stages/ground.py)
   face_grade: 0.0  # 1, a link flat from the last cell is not flat when it lies higher above the run's base than this times its distance from it, plus flat_tol (a wall beside the HDL-64E, its rows a few cm apart; 0: off)
+  stack_faces: false  # a run of a column's ground cells within foot_m in range but rising over obstacle_height is a face (a wall the walk climbed row by row): all but its lowest are not ground (measured on the HDL-64E tuning streets, failed its look: README)
   first_road_step: 0.03  # m, the same on a column's first link, from the virtual cell under the sensor (placed 3-15 cm too low past a crown: 002 frames 00-47; 0.2 keeps more road and more sidewalk, see curbnet/stages/ground.py)
 split:  # SplitConfig (curbnet.stages.roi): how the hybrid's CNN refines the ground model's split
   veto_confidence: 0.3  # 1, class probability above which an off-road class takes back weak ground (0.8 / 0.5 / 0.3 compared on validation only: 002 frames 45-49, sim seeds 50000-50003 of the train variation; 0.3 best on each)

@@ -50,6 +50,15 @@ by more than 0.005. The detector without labels rose on the six HDL-64E tuning s
 on 002 (00-44 0.390 -> 0.370 through one false fit that came earlier, the hybrid 0.366 -> 0.367);
 its one look at the generalization sets failed its rule (README), so it stays off.
 
+`stack_faces` (off by default: its one look at the generalization sets failed, README) catches the same climb after the
+walk, from what any ground cell may not do: a run of a column's consecutive ground cells (cells
+without a return skipped) whose horizontal ranges all lie within `foot_m` of each other, but whose
+heights span more than `obstacle_height`, stands on one spot, so it is an obstacle's face (a wall,
+a car's side) and not ground; all its cells but the lowest are cleared (`clear_stacks_numpy`, and
+its compiled twin `ground_kernels.clear_stacks`). A curb is lower than obstacle_height, so no curb
+face or foot changes. Seen on the simulated HDL-64E curve street (tuning seed 101): the walk
+called a 0.8 m barrier 4 m beside the road ground up to its top, rows 2-5 cm apart at 4.0 m.
+
 Rows that look above `max_elevation_deg` are never ground. Cost: ~30 operations on 1,856-wide
 rows per row below the horizon (47 on the Pandar64), a few ms a frame.
 
@@ -99,6 +108,9 @@ class GroundConfig:
     face_grade: float = 0.0           # 1, a link flat from the last cell is not flat when it lies higher above the
                                       # run's base than this times its distance from the base, plus flat_tol: it climbs
                                       # a face sampled every few cm (a wall beside the HDL-64E; 0: off)
+    stack_faces: bool = False         # a run of a column's ground cells within foot_m of each other in range but
+                                      # rising over obstacle_height stands on one spot: all but its lowest are not
+                                      # ground (off: its look at the generalization sets failed, README)
     first_road_step: float = 0.03     # m, road_step of a column's first link, from the virtual cell under the sensor
                                       # (placed 3-15 cm too low past a crown: 002 frames 00-47); 0.2 keeps
                                       # more road, with sidewalk too (measured in the module docstring)
@@ -316,10 +328,45 @@ def column_ground(xyz: np.ndarray, valid: np.ndarray, cfg: GroundConfig, compile
                      f(cfg.flat_max_grade), f(0.01), f(-cfg.back_tol), f(cfg.obstacle_height), f(cfg.grade_min_dr),
                      f(cfg.max_slope), f(cfg.burst_m), f(cfg.road_step), f(cfg.first_road_step), f(cfg.foot_m), f(cfg.foot_lift),
                      f(cfg.face_grade), g, wk, rd, lift)
+        if cfg.stack_faces:
+            from .ground_kernels import clear_stacks
+            clear_stacks(z, r, usable, g, wk, rd, f(cfg.foot_m), f(cfg.obstacle_height))
     else:
         init_slack = np.minimum(cfg.init_tol + cfg.init_slope * r[:n], cfg.init_max)   # (n, W) m, against the virtual cell
         _walk_numpy(z, r, usable, init_slack, grade, cfg, g, wk, rd, lift)
+        if cfg.stack_faces:
+            clear_stacks_numpy(z[:n], r[:n], usable, g, wk, rd, cfg.foot_m, cfg.obstacle_height)
     return GroundModel(ground, weak, height, h0, road)
+
+
+def clear_stacks_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, ground: np.ndarray, weak: np.ndarray,
+                       road: np.ndarray, foot_m: float, obstacle: float) -> None:
+    """Clear the ground cells that stand on one spot (module docstring, `stack_faces`), in place.
+
+    z, r : (n, W) float32 m, height and horizontal range of the rows below the horizon, scan order
+    usable : (n, W) bool; ground, weak, road : (n, W) bool, the walk's masks (changed in place)
+
+    Each column is read nearest row first (from the bottom); a run ends at a usable cell that is
+    not ground, or one whose range would widen the run's beyond foot_m. The reference for
+    `ground_kernels.clear_stacks` (the same float32 comparisons; tests cross-check them).
+    """
+    n, w = usable.shape
+    foot, over = np.float32(foot_m), np.float32(obstacle)
+    for c in range(w):
+        run: list[int] = []                                     # scan rows of the open run, nearest first
+        for i in list(range(n - 1, -1, -1)) + [-1]:             # -1: the column's end closes the last run
+            if i >= 0 and not usable[i, c]:
+                continue                                        # no return: the run goes on past it
+            take = i >= 0 and bool(ground[i, c])
+            if take and run and np.ptp(r[run + [i], c]) <= foot:
+                run.append(i)
+                continue
+            if run and np.ptp(z[run, c]) > over:
+                lowest = run[int(np.argmin(z[run, c]))]         # the first of equal lows, as the kernel
+                for j in run:
+                    if j != lowest:
+                        ground[j, c] = weak[j, c] = road[j, c] = False
+            run = [i] if take else []
 
 
 def _walk_numpy(z: np.ndarray, r: np.ndarray, usable: np.ndarray, init_slack: np.ndarray, grade: np.ndarray,

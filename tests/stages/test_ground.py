@@ -100,6 +100,37 @@ def test_a_wall_right_behind_the_first_returns():
     assert not g.ground.any()
 
 
+def wall_climb() -> tuple[list[tuple[float, float]], int]:
+    """A road up to a wall at 4 m, then the wall sampled every 2.5-4 cm up to 0.5 m, at ranges
+    2 cm apart (rows 2-4 cm apart at one range, as an HDL-64E's lowest rows hit a barrier):
+    the points, and how many are road."""
+    rng = np.random.default_rng(5)
+    base = road(2.5, 4.0, 0.25)
+    dz = np.cumsum(rng.uniform(0.025, 0.04, 16))
+    wall = [(4.0 + float(rng.uniform(-0.02, 0.02)), -1.8 + float(h)) for h in dz]
+    return base + wall, len(base)
+
+
+def test_a_wall_climbed_in_small_steps_is_not_ground_with_stack_faces():
+    pts, n_road = wall_climb()
+    xyz, valid = profile_scan(pts)
+    plain = column_ground(xyz, valid, GroundConfig(sensor_height=1.8)).ground[::-1, 0]
+    assert plain[n_road + 4:].sum() >= 4                               # the walk alone climbs part of it
+    g = column_ground(xyz, valid, GroundConfig(sensor_height=1.8, stack_faces=True))
+    col = g.ground[::-1, 0]
+    assert col[:n_road].all()                                           # the road stays
+    assert not col[n_road + 1:].any()                                   # of the wall only its lowest cell (its foot)
+    assert not g.road[::-1, 0][n_road + 1:].any() and not g.weak[::-1, 0][n_road + 1:].any()
+
+
+def test_stack_faces_keeps_a_curb_and_its_sidewalk():
+    pts = road(4, 10, 0.5) + [(10.0, -1.72), (10.01, -1.65), (10.02, -1.58)] + road(10.5, 14, 0.5, -1.58)
+    xyz, valid = profile_scan(pts)
+    a = column_ground(xyz, valid, GroundConfig(sensor_height=1.8))
+    b = column_ground(xyz, valid, GroundConfig(sensor_height=1.8, stack_faces=True))
+    assert a.ground.all() and np.array_equal(a.ground, b.ground) and np.array_equal(a.weak, b.weak)
+
+
 def test_sensor_height_is_estimated_on_any_mounting():
     for h in (1.5, 1.73, 2.2):
         xyz, valid = profile_scan(road(3, 12, 0.4, -h), w=64)

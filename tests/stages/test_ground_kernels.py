@@ -70,6 +70,36 @@ def test_compiled_walk_equals_numpy_with_face_grade_beside_a_wall():
         assert after.sum() < 0.2 * before.sum() and before.sum() > 500, (before.sum(), after.sum())
 
 
+def test_compiled_stack_clearing_equals_numpy_beside_a_barrier():
+    # The simulated HDL-64E curve street (tuning seed 101) has a 0.8 m barrier 4 m beside the road,
+    # which the walk alone calls ground to its top; stack_faces clears it, the same in both versions.
+    from curbnet.sim import simulate
+    frames = list(simulate("curve", 20, 101, sensor="hdl64"))
+    for scan, _ in frames[5:16:10]:
+        cfg = GroundConfig(stack_faces=True)
+        assert_same(scan.xyz, scan.valid, cfg)
+        barrier = scan.valid & (scan.labels == 11)
+        before = column_ground(scan.xyz, scan.valid, GroundConfig()).ground & barrier
+        after = column_ground(scan.xyz, scan.valid, cfg).ground & barrier
+        assert after.sum() < 0.5 * before.sum() and before.sum() > 500, (before.sum(), after.sum())
+    # and on random columns with walls, NaN holes and other settings (every branch of the pass)
+    rng = np.random.default_rng(8)
+    h, w = 40, 128
+    rr = np.sort(rng.uniform(2.5, 30, (h, w)).astype(np.float32), axis=0)[::-1]
+    wall = rng.random((h, w)) < 0.4
+    rr[wall] = np.float32(6.0) + rng.normal(0, 0.02, wall.sum()).astype(np.float32)
+    az = np.linspace(-np.pi, np.pi, w, endpoint=False)[None, :]
+    z = (-1.8 + np.where(wall, rng.uniform(0, 0.6, (h, w)), 0) + rng.normal(0, 0.01, (h, w))).astype(np.float32)
+    xyz = np.stack([rr * np.cos(az), rr * np.sin(az), z], -1).astype(np.float32)
+    valid = rng.random((h, w)) > 0.1
+    xyz[~valid] = np.nan
+    for cfg in (GroundConfig(stack_faces=True), GroundConfig(stack_faces=True, foot_m=0.05, obstacle_height=0.1,
+                                                             flat_tol=0.08, face_grade=1.0)):
+        assert_same(xyz, valid, cfg)
+        assert not np.array_equal(column_ground(xyz, valid, cfg).ground,
+                                  column_ground(xyz, valid, GroundConfig(**{**cfg.__dict__, "stack_faces": False})).ground)
+
+
 def test_compiled_first_row_below_equals_numpy(pandaset_seq):
     """The horizon row the compiled kernel stops at is the NumPy one's: PandaSet frames, a tilted
     mount (rows cross the elevation gradually), and scans with no qualifying row at all."""
