@@ -56,7 +56,11 @@ def detector_config(base: Path | None, sets: list[str]) -> DetectorConfig:
         if parts[-1] not in node:
             raise SystemExit(f"tuning_table: --set {item!r}: no key {parts[-1]!r}")
         node[parts[-1]] = yaml.safe_load(value)
-    return config_mod.from_dict(DetectorConfig, data, "--set")
+    from curbnet.errors import CurbnetInputError
+    try:
+        return config_mod.from_dict(DetectorConfig, data, "--set")
+    except CurbnetInputError as err:
+        raise SystemExit(f"tuning_table: {err}") from None
 
 
 def scored_cells(scan) -> np.ndarray:
