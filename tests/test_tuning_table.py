@@ -30,7 +30,7 @@ def test_one_street_task_scores_the_detector(monkeypatch):
     t = load_tool()
     monkeypatch.setattr(t, "FRAMES", 2)
     cfg = t.detector_config(None, [])
-    on = t.sim_task((cfg, "gt", "pandar64", "straight", 100))
-    off = t.sim_task((t.detector_config(None, ["features.height_min=0.25"]), "gt", "pandar64", "straight", 100))
+    on = t.sim_task((cfg, "gt", "pandar64", "straight", 100, "default"))
+    off = t.sim_task((t.detector_config(None, ["features.height_min=0.25"]), "gt", "pandar64", "straight", 100, "default"))
     assert 0.3 < on["f1"] <= 1.0 and on["truth_points"] > 0
     assert on["pred_points"] > off["pred_points"]                          # an override changes the detector

@@ -6,7 +6,9 @@
 Point F1 (and tolerance P / R at 0.15 m, within 30 m) of the detector on:
 - the simulated tuning streets per sensor: the six scenarios (straight, curve, parked-cars,
   driveways, parked-driveways, intersection) with seeds 100, 101 and 102, 20 frames each (the
-  intersection 30), scored against their exact truth, and the mean F1 of the 18;
+  intersection 30), scored against their exact truth, and the mean F1 of the 18 (`--variation
+  train`: the same streets with the domain-randomized parameters the CNN trained on, curbs 4-25 cm,
+  mounts 1.5-2.2 m, crowns, cross-slopes, tilts);
 - PandaSet 002 frames 00-44 (tuning) and 45-49 (validation) against the sequence truth
   (`curbnet.truth.SequenceTruth`, gathered over all 76 frames as in tools/issue12_table.py; the
   detector runs over 00-49 in order and never on the test frames 50-79).
@@ -75,11 +77,11 @@ def make(mode: str, cfg: DetectorConfig):
 
 def sim_task(job: tuple) -> dict:
     """One street, sensor and mode: the scores over its frames."""
-    cfg, mode, sensor, scenario, seed = job
+    cfg, mode, sensor, scenario, seed, variation = job
     from curbnet import sim
     det, board = make(mode, cfg), ScoreBoard()
     frames = int(FRAMES * (1.5 if scenario == "intersection" else 1))
-    for scan, truth in sim.simulate(scenario, frames, seed, sensor=sensor):
+    for scan, truth in sim.simulate(scenario, frames, seed, sensor=sensor, variation=variation):
         board.add(det.process(scan).curb, truth.curb, scan.xyz, scored_cells(scan))
     return board.scores()
 
@@ -112,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sensors", default="pandar64,hdl64", help="comma-separated simulated sensors ('' for none)")
     ap.add_argument("--config", type=Path, default=None, help="detector config YAML (default: the shipped defaults)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override, e.g. features.back_edge_m=12")
+    ap.add_argument("--variation", default="default", choices=("default", "train", "patched"),
+                    help="the simulated streets' parameter ranges (curbnet.sim.scenarios; 'train' is the "
+                         "domain-randomized one the CNN trained on; 'unseen' belongs to the generalization set)")
     ap.add_argument("--no-real", action="store_true", help="skip PandaSet 002")
     ap.add_argument("--data", type=Path, default=None, help="data root (default: $CURBNET_DATA or ../shared/data)")
     ap.add_argument("--workers", type=int, default=2)
@@ -124,20 +129,20 @@ def main(argv: list[str] | None = None) -> int:
     real = not a.no_real and (seq_dir / "lidar").is_dir()
     if not a.no_real and not real:
         print(f"tuning_table: no PandaSet 002 under {seq_dir}; simulated streets only", file=sys.stderr)
-    sim_jobs = [(cfg, m, s, sc, seed) for s in sensors for m in modes for sc, seed in STREETS]
+    sim_jobs = [(cfg, m, s, sc, seed, a.variation) for s in sensors for m in modes for sc, seed in STREETS]
     real_jobs = [(cfg, m, str(seq_dir)) for m in modes] if real else []
     with ProcessPoolExecutor(max(1, a.workers)) as ex:
         real_done = [ex.submit(real_task, j) for j in real_jobs]    # the longest first
         sim_done = list(ex.map(sim_task, sim_jobs))
         real_res = [f.result() for f in real_done]
-    print(f"overrides: {' '.join(a.set) or '(none: the shipped defaults)'}")
+    print(f"overrides: {' '.join(a.set) or '(none: the shipped defaults)'}; simulated variation {a.variation!r}")
     print("F1 (tolP / tolR at 0.15 m), within 30 m")
     for s in sensors:
         print(f"\n{s}: {'street':22s} " + "  ".join(f"{m:>26s}" for m in modes))
         for sc, seed in STREETS:
-            row = [sim_done[sim_jobs.index((cfg, m, s, sc, seed))] for m in modes]
+            row = [sim_done[sim_jobs.index((cfg, m, s, sc, seed, a.variation))] for m in modes]
             print(f"{'':{len(s) + 2}s}{sc + ' ' + str(seed):22s} " + "  ".join(f"{cell(r):>26s}" for r in row))
-        means = [np.mean([sim_done[sim_jobs.index((cfg, m, s, sc, seed))]["f1"] for sc, seed in STREETS]) for m in modes]
+        means = [np.mean([sim_done[sim_jobs.index((cfg, m, s, sc, seed, a.variation))]["f1"] for sc, seed in STREETS]) for m in modes]
         print(f"{'':{len(s) + 2}s}{'mean F1':22s} " + "  ".join(f"{v:>26.4f}" for v in means))
     if real:
         print(f"\nPandaSet 002, sequence truth: {'part':10s} " + "  ".join(f"{m:>26s}" for m in modes))
