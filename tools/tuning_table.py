@@ -133,16 +133,16 @@ def main(argv: list[str] | None = None) -> int:
     real_jobs = [(cfg, m, str(seq_dir)) for m in modes] if real else []
     with ProcessPoolExecutor(max(1, a.workers)) as ex:
         real_done = [ex.submit(real_task, j) for j in real_jobs]    # the longest first
-        sim_done = list(ex.map(sim_task, sim_jobs))
+        sim_res = {job[1:5]: got for job, got in zip(sim_jobs, ex.map(sim_task, sim_jobs))}   # (mode, sensor, street, seed)
         real_res = [f.result() for f in real_done]
     print(f"overrides: {' '.join(a.set) or '(none: the shipped defaults)'}; simulated variation {a.variation!r}")
     print("F1 (tolP / tolR at 0.15 m), within 30 m")
     for s in sensors:
         print(f"\n{s}: {'street':22s} " + "  ".join(f"{m:>26s}" for m in modes))
         for sc, seed in STREETS:
-            row = [sim_done[sim_jobs.index((cfg, m, s, sc, seed, a.variation))] for m in modes]
+            row = [sim_res[m, s, sc, seed] for m in modes]
             print(f"{'':{len(s) + 2}s}{sc + ' ' + str(seed):22s} " + "  ".join(f"{cell(r):>26s}" for r in row))
-        means = [np.mean([sim_done[sim_jobs.index((cfg, m, s, sc, seed, a.variation))]["f1"] for sc, seed in STREETS]) for m in modes]
+        means = [np.mean([sim_res[m, s, sc, seed]["f1"] for sc, seed in STREETS]) for m in modes]
         print(f"{'':{len(s) + 2}s}{'mean F1':22s} " + "  ".join(f"{v:>26.4f}" for v in means))
     if real:
         print(f"\nPandaSet 002, sequence truth: {'part':10s} " + "  ".join(f"{m:>26s}" for m in modes))

@@ -227,34 +227,27 @@ def clear_stacks(z, r, usable, ground, weak, road, foot_m, obstacle):
     n, w = usable.shape
     for c in range(w):
         start = -1                       # walk index of the run's first cell; -1: no run
+        lowest = -1                      # walk index of its lowest cell (the first of equal lows)
         r_lo = r_hi = z_lo = z_hi = np.float32(0.0)
-        i = 0
-        while i <= n:
-            cell_ok = False
-            if i < n and usable[i, c] and ground[n - 1 - i, c]:
-                cell_ok = True
-                if start >= 0 and max(r_hi, r[i, c]) - min(r_lo, r[i, c]) <= foot_m:
-                    r_lo, r_hi = min(r_lo, r[i, c]), max(r_hi, r[i, c])
-                    z_lo, z_hi = min(z_lo, z[i, c]), max(z_hi, z[i, c])
-                    i += 1
-                    continue
-            elif i < n and not usable[i, c]:
-                i += 1                   # no return: the run goes on past it
+        for i in range(n + 1):           # i == n: the column's end closes the last run
+            take = i < n and usable[i, c] and ground[n - 1 - i, c]
+            if take and start >= 0 and max(r_hi, r[i, c]) - min(r_lo, r[i, c]) <= foot_m:
+                r_lo, r_hi = min(r_lo, r[i, c]), max(r_hi, r[i, c])
+                if z[i, c] < z_lo:
+                    z_lo, lowest = z[i, c], i
+                z_hi = max(z_hi, z[i, c])
                 continue
+            if i < n and not usable[i, c]:
+                continue                 # no return: the run goes on past it
             # the open run ends here (a non-ground cell, the column's end, or a cell too far)
             if start >= 0 and z_hi - z_lo > obstacle:
-                lowest, zl = -1, np.float32(np.inf)
-                for j in range(start, i):
-                    if usable[j, c] and ground[n - 1 - j, c] and z[j, c] < zl:
-                        lowest, zl = j, z[j, c]
                 for j in range(start, i):
                     if j != lowest and usable[j, c]:
                         ground[n - 1 - j, c] = False
                         weak[n - 1 - j, c] = False
                         road[n - 1 - j, c] = False
             start = -1
-            if cell_ok:
-                start = i
+            if take:
+                start = lowest = i
                 r_lo = r_hi = r[i, c]
                 z_lo = z_hi = z[i, c]
-            i += 1
