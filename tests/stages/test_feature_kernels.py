@@ -261,8 +261,10 @@ def test_road_line_rows_match_side_windows_and_road_line_step(outward_rise, inwa
     outward = window_sum(ay, w.a0, w.a1) / w.na > window_sum(ay, w.b0, w.b1) / w.nb
     want = road_line_step(sums, w, cfg, outward if outward_rise else None)
     got_w, got = road_line_windows(edges, c, bad, cfg)
-    for g, r in zip(got_w, w):
-        assert np.array_equal(g, r)
+    for name in got_w._fields:   # the z sums and means are not computed there (nothing reads them)
+        g, r = getattr(got_w, name), getattr(w, name)
+        assert g is None if name in ("zb", "za", "mb", "ma") else np.array_equal(g, r)
+    assert got_w.take(np.array([0, 2])).zb is None
     for g, r in zip(got, want):
         assert np.array_equal(g, r, equal_nan=True)
     assert np.array_equal(got.resid, side_fit(sums, w.b0, w.b1, cfg.road_slope_max).resid, equal_nan=True)

@@ -96,10 +96,12 @@ class SideWindows(NamedTuple):
     a1: np.ndarray
     nb: np.ndarray        # (Q,) int64, points in the before window, at least 1 (a divisor)
     na: np.ndarray        # (Q,) int64, likewise after
-    zb: np.ndarray        # (Q,) m, z summed over the before window
-    za: np.ndarray        # (Q,) m, likewise after
-    mb: np.ndarray        # (Q,) m, mean z before
-    ma: np.ndarray        # (Q,) m, mean z after
+    # The z sums and means: None where nothing reads them (height_step.road_line_windows, whose
+    # compiled step takes them from the prefix sums itself).
+    zb: np.ndarray | None  # (Q,) m, z summed over the before window
+    za: np.ndarray | None  # (Q,) m, likewise after
+    mb: np.ndarray | None  # (Q,) m, mean z before
+    ma: np.ndarray | None  # (Q,) m, mean z after
     enough: np.ndarray    # (Q,) bool, both windows hold min_side_points
 
     @classmethod
@@ -115,7 +117,7 @@ class SideWindows(NamedTuple):
 
     def take(self, sub: np.ndarray | None) -> "SideWindows":
         """The windows of entries sub (positions; None: all)."""
-        return self if sub is None else SideWindows(*(v[sub] for v in self))
+        return self if sub is None else SideWindows(*(None if v is None else v[sub] for v in self))
 
 
 
