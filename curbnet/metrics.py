@@ -23,6 +23,16 @@ from scipy.spatial import cKDTree
 
 TOLERANCES_M = (0.05, 0.10, 0.15, 0.20, 0.30)   # m, CurbNet's tolerance levels
 DRIFT_X = np.arange(0.0, 30.0 + 1e-9, 0.5)        # (61,) m ahead, where drift and smoothness are sampled
+SCORED_RANGE_M = 30.0                             # m, horizontal: cells farther away are not scored
+                                                  # (the curb truth's range, truth.CurbTruthRule.max_range_m)
+
+
+def scored_cells(xyz: np.ndarray, valid: np.ndarray, max_range_m: float = SCORED_RANGE_M) -> np.ndarray:
+    """(H, W) bool, the cells a score counts: valid returns within max_range_m (horizontal) of the sensor.
+
+    xyz : (H, W, 3) metres, sensor frame; valid : (H, W) bool
+    """
+    return valid & (np.hypot(xyz[..., 0], xyz[..., 1]) <= max_range_m)
 
 
 @dataclass

@@ -6,6 +6,7 @@ import pytest
 from curbnet.classes import ROAD
 from curbnet.detector import CurbDetector, CurbResult, DetectorConfig
 from curbnet.errors import CurbnetInputError
+from curbnet.metrics import scored_cells
 from curbnet.scan import Scan
 from synthetic_scan import make_scan, straight_sequence
 
@@ -163,7 +164,7 @@ def test_without_labels_a_sidewalks_back_edge_is_no_curb():
     for back_edge_m in (12.0, 0.0):
         cfg = DetectorConfig()
         cfg = replace(cfg, features=replace(cfg.features, back_edge_m=back_edge_m), memory_frames=0)
-        curb = LabelFreeDetector(cfg).process(scan).curb & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= 30)
+        curb = LabelFreeDetector(cfg).process(scan).curb & scored_cells(scan.xyz, scan.valid)
         d = cKDTree(scan.xyz[truth.curb].astype(float)).query(scan.xyz[curb].astype(float))[0]   # (N,) m
         counts.append(((d <= 0.15).sum(), ((scan.labels[curb] == GROUND) & (d > 0.5)).sum()))
     (on_curb, verge), (on_curb_off, verge_off) = counts

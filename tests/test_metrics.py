@@ -108,3 +108,14 @@ def test_jitter_follows_the_ego_motion():
 def test_stage_ms_medians():
     s = stage_ms([{"a": 1.0, "b": 2.0}, {"a": 3.0, "b": 2.0}, {"a": 5.0, "b": 10.0}])
     assert s == {"a": 3.0, "b": 2.0, "total": 5.0}
+
+
+def test_scored_cells_are_valid_returns_within_the_horizontal_range():
+    from curbnet.metrics import SCORED_RANGE_M, scored_cells
+    xyz = np.zeros((1, 4, 3), np.float32)
+    xyz[0, :, 0] = [29.9, 30.1, 10.0, 0.0]
+    xyz[0, :, 2] = [0.0, 0.0, 0.0, 40.0]        # height does not count: horizontal range only
+    valid = np.array([[True, True, False, True]])
+    assert SCORED_RANGE_M == 30.0
+    assert scored_cells(xyz, valid).tolist() == [[True, False, False, True]]
+    assert scored_cells(xyz, valid, 20.0).tolist() == [[False, False, False, True]]

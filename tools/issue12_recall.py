@@ -34,6 +34,7 @@ import curbnet.stages.features as features  # noqa: E402
 from curbnet import config as config_mod  # noqa: E402
 from curbnet.detector import CurbDetector, DetectorConfig  # noqa: E402
 from curbnet.io import data_root, load_sequence  # noqa: E402
+from curbnet.metrics import scored_cells  # noqa: E402
 from curbnet.classes import GROUND, SIDEWALK  # noqa: E402
 from curbnet.stages.roi import class_mask, roi_mask, split_from_labels  # noqa: E402
 from curbnet.truth import SequenceTruth  # noqa: E402
@@ -85,7 +86,7 @@ def diagnose(cfg: DetectorConfig, scans: list, seq_truth: list[np.ndarray]) -> d
             feet, keep = rec.frame()
             part = next(p for p, (lo, hi) in PARTS.items() if lo <= int(scan.name) < hi)
             c = cases[part]
-            cells = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= MAX_RANGE_M)
+            cells = scored_cells(scan.xyz, scan.valid, MAX_RANGE_M)
             truth = st & cells
             miss = truth & ~r.curb
             c["truth"] += int(truth.sum())

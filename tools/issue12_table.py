@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT))
 from curbnet import config as config_mod  # noqa: E402
 from curbnet.detector import CurbDetector, DetectorConfig  # noqa: E402
 from curbnet.io import data_root, load_sequence  # noqa: E402
-from curbnet.metrics import ScoreBoard  # noqa: E402
+from curbnet.metrics import ScoreBoard, scored_cells  # noqa: E402
 from curbnet.stages.registration import transform_points  # noqa: E402
 from curbnet.truth import SequenceTruth, curb_truth  # noqa: E402
 
@@ -58,11 +58,6 @@ SIM_SETS = {
 }
 
 
-def scored_cells(scan) -> np.ndarray:
-    """(H, W) bool, valid cells within MAX_RANGE_M (horizontal) of the sensor."""
-    return scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= MAX_RANGE_M)
-
-
 def side_frames(scan, truth: np.ndarray, r, max_lateral: float) -> list[dict]:
     """Per side with truth: its truth points, x span, whether it shows a stretch, and the fit's error.
 
@@ -70,7 +65,7 @@ def side_frames(scan, truth: np.ndarray, r, max_lateral: float) -> list[dict]:
     most max_lateral (the ego road's curbs, as the fits); the fit's error is the mean |y_fit(x) - y|
     over the truth points inside its support (x range); NaN without a fit or without such points.
     """
-    p = scan.xyz[truth & scored_cells(scan)].astype(np.float64)
+    p = scan.xyz[truth & scored_cells(scan.xyz, scan.valid, MAX_RANGE_M)].astype(np.float64)
     out = []
     for side, m in (("left", p[:, 1] > 0), ("right", p[:, 1] <= 0)):
         q = p[m & (np.abs(p[:, 1]) <= max_lateral)]
@@ -125,7 +120,7 @@ def real_rows(cfg: DetectorConfig, data: Path) -> list[dict]:
             r = det.process(scan)
             ms.append(sum(v for k, v in r.timings.items() if k != "registration"))
             part = "00-49 (tuning)" if int(scan.name) < 50 else "50-79 (test)"
-            cells = scored_cells(scan)
+            cells = scored_cells(scan.xyz, scan.valid, MAX_RANGE_M)
             kept.append((scan, truth, r, part))
             for k in (part, "all 76"):
                 boards[k].add(r.curb, truth, scan.xyz, cells)
@@ -134,7 +129,7 @@ def real_rows(cfg: DetectorConfig, data: Path) -> list[dict]:
                     lst.append(transform_points(scan.pose, scan.xyz[m].astype(np.float64)))
         causal = {k: [0, 0] for k in parts}                    # sequence truth points, of them seen by then
         for i, (scan, truth, r, part) in enumerate(kept):      # the sequence truth needs every frame first
-            st, cells = seq_truth.mark(scan, truth), scored_cells(scan)
+            st, cells = seq_truth.mark(scan, truth), scored_cells(scan.xyz, scan.valid, MAX_RANGE_M)
             seen = seq_truth.mark(scan, truth, upto=i + 1) & st & cells
             for k in (part, "all 76"):
                 seq_boards[k].add(r.curb, st, scan.xyz, cells)
@@ -154,7 +149,7 @@ def real_rows(cfg: DetectorConfig, data: Path) -> list[dict]:
         truth = curb_truth(scan)
         r = CurbDetector(cfg).process(scan)
         b = ScoreBoard()
-        b.add(r.curb, truth, scan.xyz, scored_cells(scan))
+        b.add(r.curb, truth, scan.xyz, scored_cells(scan.xyz, scan.valid, MAX_RANGE_M))
         rows.append({"data": "SemanticKITTI 000000 (never tuned)", **b.scores(),
                      "sides": side_frames(scan, truth, r, cfg.fitting.max_lateral)})
     return rows
@@ -188,7 +183,7 @@ def sim_row(cfg: DetectorConfig, scenario: str, seed: int, frames: int) -> dict:
     errs, tracked = [], []
     for scan, truth in sim.simulate(scenario, frames, seed):
         r = det.process(scan)
-        b.add(r.curb, truth.curb, scan.xyz, scored_cells(scan))
+        b.add(r.curb, truth.curb, scan.xyz, scored_cells(scan.xyz, scan.valid, MAX_RANGE_M))
         for side in ("left", "right"):
             line = getattr(truth, side)
             if len(line) >= 10 and _visible(scan, truth, line):

@@ -33,6 +33,7 @@ from curbnet.classes import NAMES  # noqa: E402
 from curbnet.detector import DetectorConfig  # noqa: E402
 from curbnet.hybrid import HybridDetector  # noqa: E402
 from curbnet.io import data_root, load_sequence  # noqa: E402
+from curbnet.metrics import scored_cells  # noqa: E402
 from curbnet.model.predict import LabelPredictor  # noqa: E402
 from curbnet.truth import SequenceTruth  # noqa: E402
 
@@ -56,7 +57,7 @@ def count(det: HybridDetector, frames: list) -> dict[str, tuple[int, int, dict[s
     det.reset()
     for scan, seq_truth in frames:
         part = next(k for k, (a, b) in PARTS.items() if a <= int(scan.name) < b)
-        near = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= MAX_RANGE_M)   # (H, W) bool
+        near = scored_cells(scan.xyz, scan.valid, MAX_RANGE_M)   # (H, W) bool
         curb = det.process(scan).curb & near
         fp = curb & ~seq_truth
         acc = out[part]

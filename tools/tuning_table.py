@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from curbnet import config as config_mod  # noqa: E402
 from curbnet.detector import DetectorConfig  # noqa: E402
-from curbnet.metrics import ScoreBoard  # noqa: E402
+from curbnet.metrics import ScoreBoard, scored_cells  # noqa: E402
 
 MAX_RANGE_M = 30.0
 SCENARIOS = ("straight", "curve", "parked-cars", "driveways", "parked-driveways", "intersection")
@@ -65,11 +65,6 @@ def detector_config(base: Path | None, sets: list[str]) -> DetectorConfig:
         raise SystemExit(f"tuning_table: {err}") from None
 
 
-def scored_cells(scan) -> np.ndarray:
-    """(H, W) bool, valid cells within MAX_RANGE_M (horizontal) of the sensor."""
-    return scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= MAX_RANGE_M)
-
-
 def make(mode: str, cfg: DetectorConfig):
     from curbnet.runner import make_detector
     return make_detector(mode, cfg, None, 1)
@@ -82,7 +77,7 @@ def sim_task(job: tuple) -> dict:
     det, board = make(mode, cfg), ScoreBoard()
     frames = int(FRAMES * (1.5 if scenario == "intersection" else 1))
     for scan, truth in sim.simulate(scenario, frames, seed, sensor=sensor, variation=variation):
-        board.add(det.process(scan).curb, truth.curb, scan.xyz, scored_cells(scan))
+        board.add(det.process(scan).curb, truth.curb, scan.xyz, scored_cells(scan.xyz, scan.valid, MAX_RANGE_M))
     return board.scores()
 
 
@@ -100,7 +95,7 @@ def real_task(job: tuple) -> dict[str, dict]:
     boards = {k: ScoreBoard() for k in REAL_PARTS}
     for scan, t in kept:
         part = next(k for k, (a, b) in REAL_PARTS.items() if a <= int(scan.name) < b)
-        boards[part].add(det.process(scan).curb, truth.mark(scan, t), scan.xyz, scored_cells(scan))
+        boards[part].add(det.process(scan).curb, truth.mark(scan, t), scan.xyz, scored_cells(scan.xyz, scan.valid, MAX_RANGE_M))
     return {k: b.scores() for k, b in boards.items()}
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..metrics import DRIFT_X, curve_xy
+from ..metrics import DRIFT_X, curve_xy, scored_cells
 
 def figure_out(frame_out: dict) -> dict:
     """What the figures need of one frame's results (hybrid and seed; kept small)."""
@@ -90,7 +90,7 @@ def fig7(path: Path, fig: dict, ds: dict) -> bool:
     for f in fig["frames"]:
         scan, r = f["scan"], f["out"][m]
         pose = to_local @ np.asarray(scan.pose, float)
-        near = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= 30.0)   # (H, W) the scored range
+        near = scored_cells(scan.xyz, scan.valid)   # (H, W) the scored range
         cand = _to_world(pose, scan.xyz[r["curb"] & near][:, :2].astype(np.float64))
         ax.scatter(cand[:, 1] * -1, cand[:, 0], s=1, color="tab:orange", alpha=0.4, linewidths=0,
                    label="candidate curb points" if first else None)

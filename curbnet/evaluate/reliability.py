@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import config as config_mod
 from ..io.atomic import atomic_path
+from ..metrics import scored_cells
 from .config import EvaluateConfig
 from .datasets import datasets
 
@@ -29,7 +30,7 @@ def collect(cfg: EvaluateConfig, predictor) -> dict[str, tuple[np.ndarray, np.nd
         for _, frames in ds["sequences"]:
             for scan, truth in frames():
                 curb = truth if isinstance(truth, np.ndarray) else truth.curb
-                scored = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= cfg.max_range)
+                scored = scored_cells(scan.xyz, scan.valid, cfg.max_range)
                 _, p = predictor.predict(scan)
                 ps.append(p[scored])
                 ts.append(curb[scored])

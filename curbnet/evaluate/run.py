@@ -27,6 +27,7 @@ from .. import config as config_mod
 from ..errors import CurbnetInputError
 from ..fleet import describe_executor, error_line, make_executor, run_tasks
 from ..io.atomic import atomic_path
+from ..metrics import scored_cells
 from .config import EvaluateConfig
 from .datasets import RecordedFrames, SimulatedFrames, datasets
 from .figures import figure_frame, figure_out
@@ -59,7 +60,7 @@ def evaluate_task(task: EvalTask) -> dict:
     fig = []
     for scan, truth in task.frames():
         curb_truth = truth if isinstance(truth, np.ndarray) else truth.curb      # (H, W) bool
-        scored = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= cfg.max_range)
+        scored = scored_cells(scan.xyz, scan.valid, cfg.max_range)
         frame_out = {}
         for m, d in dets.items():
             r = d.process(scan)

@@ -23,6 +23,7 @@ from typing import Iterable
 import numpy as np
 
 from ..errors import CurbnetInputError
+from ..metrics import scored_cells
 from .evaluate_cnn import average_precision
 
 log = logging.getLogger(__name__)
@@ -38,7 +39,7 @@ def curb_logits(predictor, frames: Iterable, max_range: float = MAX_RANGE_M) -> 
     for scan, truth in frames:
         curb = truth if isinstance(truth, np.ndarray) else truth.curb
         hwk, r0 = predictor.logits_of(scan)
-        near = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= max_range)   # (H, W) bool
+        near = scored_cells(scan.xyz, scan.valid, max_range)   # (H, W) bool
         run = near[r0:]
         zs.append(hwk[..., -1].numpy()[run])
         ts.append(curb[r0:][run])

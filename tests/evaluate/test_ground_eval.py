@@ -6,12 +6,13 @@ import numpy as np
 from synthetic_scan import make_scan
 from curbnet.classes import on_road_mask
 from curbnet.evaluate.ground import score_ground
+from curbnet.metrics import scored_cells
 from curbnet.stages.ground import GroundConfig, GroundModeller
 
 
 def test_score_ground_counts_against_the_on_road_labels():
     scan = make_scan()
-    near = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= 30)
+    near = scored_cells(scan.xyz, scan.valid)
     curb = on_road_mask(scan.labels) & near & (np.arange(scan.shape[1]) % 50 == 0)[None]   # some on-road cells
     res = score_ground(GroundModeller(GroundConfig()), [(scan, curb)])
     assert res["frames"] == 1 and res["precision"] > 0.9 and res["recall"] > 0.8 and res["ms_median"] > 0

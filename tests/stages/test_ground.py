@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from curbnet import classes as C
+from curbnet.metrics import scored_cells
 from curbnet.stages.ground import GroundConfig, GroundModeller, column_ground, sensor_height
 from curbnet.stages.roi import SplitConfig, split_from_ground
 
@@ -147,7 +148,7 @@ def street():
 
 def test_simulated_street_ground_matches_the_labels(street):
     scan, truth = street
-    near = scan.valid & (np.hypot(scan.xyz[..., 0], scan.xyz[..., 1]) <= 30)
+    near = scored_cells(scan.xyz, scan.valid)
     g = column_ground(scan.xyz, scan.valid, GroundConfig())
     on = np.isin(scan.labels, C.ON_ROAD_IDS) & near
     gm = g.ground & near
