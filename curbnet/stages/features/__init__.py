@@ -111,7 +111,10 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                             z2, np.zeros(0, bool), zi, zi)
     scale = None                                                # (h*W,) limit factor per cell
     if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1):
-        scale = limit_scale(np.asarray(score, dtype=np.float64)[rows].reshape(-1), cfg)
+        # Only the lines' entries (on-road cells) are read: the other cells keep 1 (002: 14k of 87k cells).
+        on = sub.reshape(-1)                                    # (h*W,) bool
+        scale = np.ones(on.size)
+        scale[on] = limit_scale(np.asarray(score)[rows].reshape(-1)[on].astype(np.float64), cfg)
     up = None if raised is None else raised[rows].reshape(-1)    # (h*W,) bool
     rd = None                                                   # (h*W,) bool, the road for features.road_both
     if up is None and cfg.road_both > 0:
