@@ -35,6 +35,7 @@ import torch
 from ..errors import CurbnetInputError
 from ..scan import Scan
 from ..stages import ground as ground_mod
+from ..worker import beside
 
 CHANNELS = ("range", "height", "slope", "ground", "intensity", "valid")
 POINT_CHANNELS = ("x", "y", "z", "range", "intensity", "valid")   # curbnet.model3d's point features
@@ -232,7 +233,7 @@ def first_row_below(scan: Scan, max_elevation_deg: float, col_step: int = 8) -> 
 
 
 def scan_to_tensor(scan: Scan, stats: NormStats, first_row: int = 0, out: torch.Tensor | None = None,
-                   ground: ground_mod.GroundModel | None = None, compiled: bool = True) -> torch.Tensor:
+                   ground: ground_mod.GroundModel | None = None, compiled: bool = True, pool=None) -> torch.Tensor:
     """(C, H - first_row, W) float32 normalized network input of rows first_row.., channels-last in memory.
 
     Same values as `normalize(input_channels(scan, ground))[:, first_row:]`, built cell-major in one
@@ -246,6 +247,8 @@ def scan_to_tensor(scan: Scan, stats: NormStats, first_row: int = 0, out: torch.
     ground : the scan's ground model (computed with the default GroundConfig when None)
     compiled : build it in one numba pass (`kernels.build_input`, ~1 ms); False: the NumPy and torch
         passes below (the reference; equal to float32 rounding)
+    pool : optional executor with a free worker (`curbnet.worker.second_thread`): with `compiled`,
+        the lower half of the rows is built on it (the same values: each cell is built on its own)
     """
     if tuple(stats.channels) != CHANNELS:
         raise CurbnetInputError("network input", f"normalization is for channels {list(stats.channels)}, RangeNet reads {list(CHANNELS)}")
@@ -261,9 +264,13 @@ def scan_to_tensor(scan: Scan, stats: NormStats, first_row: int = 0, out: torch.
         if ground is None:
             ground = ground_mod.column_ground(scan.xyz, scan.valid, ground_mod.GroundConfig())
         f = np.float32
-        build_input(scan.xyz, scan.valid, ground.height, ground.ground, ground.weak, scan.intensity, first_row,
-                    f(1.0 / scan_intensity_unit(scan, ground)), f(SLOPE_DR_M), f(SLOPE_MAX), f(INTENSITY_MAX),
-                    scale, shift, buf.numpy())
+        args = (scan.xyz, scan.valid, ground.height, ground.ground, ground.weak, scan.intensity, first_row,
+                f(1.0 / scan_intensity_unit(scan, ground)), f(SLOPE_DR_M), f(SLOPE_MAX), f(INTENSITY_MAX),
+                scale, shift, buf.numpy())
+        half = first_row + h // 2                                          # the rows in two halves
+        rest = beside(pool, build_input, *args, half, first_row + h)       # in line without a pool
+        build_input(*args, first_row, half)
+        rest()
         return buf.permute(2, 0, 1)
     input_rows(scan, ground, first_row, buf.numpy())
     rows = buf.view(h, w * c)

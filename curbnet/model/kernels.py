@@ -14,7 +14,7 @@ from numba import njit
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def build_input(xyz, valid, height, ground, weak, intensity, first_row, inv_unit, slope_dr, slope_max,
-                intensity_max, scale, shift, out):
+                intensity_max, scale, shift, out, row_start=-1, row_end=-1):
     """Normalized CHANNELS (range, height, slope, ground, intensity, valid) of rows first_row.., cell-major.
 
     Parameters
@@ -26,11 +26,13 @@ def build_input(xyz, valid, height, ground, weak, intensity, first_row, inv_unit
     scale, shift : (C,) float32, 1 / std and -mean / std of the checkpoint's normalization
     out : (H - first_row, W, C) float32, filled: raw * scale + shift where valid; 0, and the valid
         channel's shift, where not (what `inputs.scan_to_tensor` writes)
+    row_start, row_end : only rows row_start .. row_end - 1 of the scan are filled (-1: first_row, H),
+        so two threads can each build a part (each cell reads only its own and the next row's data)
     """
     h, w = valid.shape
     c = out.shape[2]
     zero = np.float32(0.0)
-    for i in range(first_row, h):
+    for i in range(first_row if row_start < 0 else row_start, h if row_end < 0 else row_end):
         k = i - first_row
         for j in range(w):
             o = out[k, j]

@@ -197,8 +197,9 @@ class LabelPredictor:
         n = (h - r0) * w * len(CHANNELS)
         if self._buf.numel() < n:
             self._buf = torch.empty(n)
+        pool = second_thread() if (self.threads or torch.get_num_threads()) > 1 else None
         x = scan_to_tensor(scan, self.stats, r0, self._buf[:n].view(h - r0, w, len(CHANNELS)), ground,
-                           compiled=self.compiled)
+                           compiled=self.compiled, pool=pool)
         hwk = self._forward(x)
         if not self.compiled:   # the torch reference of kernels.decode
             labels, curb = decode_rows(hwk, scan.valid, r0, SKIPPED_LABEL, self.calibration)
@@ -210,7 +211,6 @@ class LabelPredictor:
         confidence = np.zeros((h, w), np.float32)                       # (H, W) probability of the label
         a, b = np.float32(self.calibration[0]), np.float32(self.calibration[1])
         cells = hwk.numpy()                                             # (H - r0, W, K + 1) logits
-        pool = second_thread() if (self.threads or torch.get_num_threads()) > 1 else None
         # The rows in two halves, the second on the stages' thread (each cell on its own: same bits).
         half = cells.shape[0] // 2
         rest = beside(pool, decode, cells[half:], scan.valid, want, r0 + half, a, b, labels, curb, confidence)

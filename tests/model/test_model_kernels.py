@@ -44,3 +44,16 @@ def test_build_input_equals_the_numpy_reference_with_garbage_in_invalid_cells():
         assert torch.isfinite(a).all() and a.shape == b.shape
         np.testing.assert_allclose(a.numpy(), b.numpy(), atol=1e-5)
         assert (a == b).float().mean() > 0.5                           # mostly bit-equal, else rounding
+
+
+def test_build_input_in_two_halves_on_a_second_thread_is_bit_equal():
+    from concurrent.futures import ThreadPoolExecutor
+    from curbnet.sim import simulate
+    scan, _ = next(iter(simulate("curve", 1, 6)))
+    stats = compute_stats([input_channels(scan)], channels=CHANNELS)
+    with ThreadPoolExecutor(1) as pool:
+        for r0 in (0, 17, 63):
+            one = scan_to_tensor(scan, stats, r0).clone()
+            out = torch.full((scan.shape[0] - r0, scan.shape[1], len(CHANNELS)), float("nan"))
+            two = scan_to_tensor(scan, stats, r0, out, pool=pool)
+            assert torch.equal(one, two)                               # every row written, to the bit
