@@ -36,3 +36,13 @@ def beside(pool: Executor | None, fn: Callable[..., T], *args) -> Callable[[], T
     if pool is None:
         return lambda: fn(*args)
     return pool.submit(fn, *args).result
+
+
+def in_halves(pool: Executor | None, start: int, stop: int, fn: Callable[..., object], *args) -> None:
+    """fn(*args, start, mid) and fn(*args, mid, stop), mid halfway: the second on the pool beside the
+    first (both in line without one). For kernels over independent rows or columns that release
+    the GIL and write disjoint parts of their outputs: the same bits as fn(*args, start, stop)."""
+    mid = start + (stop - start) // 2
+    rest = beside(pool, fn, *args, mid, stop)
+    fn(*args, start, mid)
+    rest()

@@ -99,3 +99,16 @@ def test_the_cnn_decodes_the_same_on_one_thread_and_two():
     assert (out[1].labels > 0).sum() > 1000
     for name in ("labels", "curb", "confidence"):
         assert np.array_equal(getattr(out[1], name), getattr(out[2], name)), name
+
+
+def test_in_halves_covers_the_range_once_in_line_or_on_the_pool():
+    from concurrent.futures import ThreadPoolExecutor
+    from curbnet.worker import in_halves
+
+    def fill(out, tag, a, b):
+        out[a:b] += tag
+    for pool in (None, ThreadPoolExecutor(1)):
+        for start, stop in ((0, 9), (3, 4), (5, 5)):
+            out = np.zeros(10)
+            in_halves(pool, start, stop, fill, out, 1.0)
+            assert out.tolist() == [1.0 if start <= i < stop else 0.0 for i in range(10)]

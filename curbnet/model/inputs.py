@@ -35,7 +35,7 @@ import torch
 from ..errors import CurbnetInputError
 from ..scan import Scan
 from ..stages import ground as ground_mod
-from ..worker import beside
+from ..worker import in_halves
 
 CHANNELS = ("range", "height", "slope", "ground", "intensity", "valid")
 POINT_CHANNELS = ("x", "y", "z", "range", "intensity", "valid")   # curbnet.model3d's point features
@@ -267,10 +267,7 @@ def scan_to_tensor(scan: Scan, stats: NormStats, first_row: int = 0, out: torch.
         args = (scan.xyz, scan.valid, ground.height, ground.ground, ground.weak, scan.intensity, first_row,
                 f(1.0 / scan_intensity_unit(scan, ground)), f(SLOPE_DR_M), f(SLOPE_MAX), f(INTENSITY_MAX),
                 scale, shift, buf.numpy())
-        half = first_row + h // 2                                          # the rows in two halves
-        rest = beside(pool, build_input, *args, half, first_row + h)       # in line without a pool
-        build_input(*args, first_row, half)
-        rest()
+        in_halves(pool, first_row, first_row + h, build_input, *args)      # rows in two halves
         return buf.permute(2, 0, 1)
     input_rows(scan, ground, first_row, buf.numpy())
     rows = buf.view(h, w * c)
