@@ -91,10 +91,16 @@ def detect_digests(data: Path, work: Path, labels: str = "gt") -> dict[str, str]
 
 
 def record(pandaset_root: Path) -> dict:
+    """Every recorded case: true labels on both sequences, the label-free detector (`none`) on both,
+    and the hybrid (`model`: the network, its split refinement and score) on the simulated one."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        rec = {"pandaset_002_first20_gt": detect_digests(pandaset_subset(pandaset_root, tmp / "ps"), tmp / "a"),
-               "sim_intersection_gt": detect_digests(sim_sequence(tmp / "sim"), tmp / "b")}
+        ps, sim_dir = pandaset_subset(pandaset_root, tmp / "ps"), sim_sequence(tmp / "sim")
+        rec = {"pandaset_002_first20_gt": detect_digests(ps, tmp / "a"),
+               "sim_intersection_gt": detect_digests(sim_dir, tmp / "b"),
+               "pandaset_002_first20_none": detect_digests(ps, tmp / "c", "none"),
+               "sim_intersection_none": detect_digests(sim_dir, tmp / "d", "none"),
+               "sim_intersection_model": detect_digests(sim_dir, tmp / "e", "model")}
     return rec
 
 

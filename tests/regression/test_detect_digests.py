@@ -1,7 +1,8 @@
 """`curbnet detect` gives the recorded outputs, to the bit (digests in detect_digests.json).
 
 The digests were recorded before the layout move (issue 17), so a refactor that changes any
-output fails here. A change of behaviour that is meant re-records them (`python
+output fails here; those of the label-free detector (`none`) and the hybrid (`model`) since
+2026-12-17. A change of behaviour that is meant re-records them (`python
 tests/regression/digests.py`) in its own commit, which says why.
 """
 from __future__ import annotations
@@ -23,13 +24,23 @@ def recorded() -> dict:
     return kinds[cpu_kind()]
 
 
-def test_simulated_sequence_outputs_unchanged(recorded, tmp_path):
-    got = detect_digests(sim_sequence(tmp_path / "sim"), tmp_path)
-    assert got == recorded["sim_intersection_gt"]
+def _want(recorded: dict, key: str) -> dict:
+    if key not in recorded:
+        pytest.skip(f"no {key} digests recorded for this CPU kind: run `python tests/regression/digests.py`")
+    return recorded[key]
 
 
-def test_pandaset_first_frames_outputs_unchanged(recorded, pandaset_root, tmp_path):
-    got = detect_digests(pandaset_subset(pandaset_root, tmp_path / "ps"), tmp_path)
-    want = recorded["pandaset_002_first20_gt"]
+@pytest.mark.parametrize("labels", ["gt", "none", "model"])
+def test_simulated_sequence_outputs_unchanged(recorded, tmp_path, labels):
+    want = _want(recorded, f"sim_intersection_{labels}")
+    got = detect_digests(sim_sequence(tmp_path / "sim"), tmp_path, labels)
+    assert sorted(got) == sorted(want)
+    assert [k for k in want if got[k] != want[k]] == []
+
+
+@pytest.mark.parametrize("labels", ["gt", "none"])
+def test_pandaset_first_frames_outputs_unchanged(recorded, pandaset_root, tmp_path, labels):
+    want = _want(recorded, f"pandaset_002_first20_{labels}")
+    got = detect_digests(pandaset_subset(pandaset_root, tmp_path / "ps"), tmp_path, labels)
     assert sorted(got) == sorted(want)
     assert [k for k in want if got[k] != want[k]] == []
