@@ -47,11 +47,21 @@ def make_detector(kind: str, cfg: DetectorConfig, checkpoint: Path | None, threa
 
 def median_ms(timings: list[dict[str, float]]) -> dict[str, float]:
     """Median ms per stage over frames, plus `geometric` (all but GEOMETRIC_EXCLUDES) and `total`."""
+    return _per_stage(timings, np.median)
+
+
+def percentile_ms(timings: list[dict[str, float]], q: float) -> dict[str, float]:
+    """The q-th percentile (0-100) of ms per stage over frames, with `geometric` and `total` as in
+    `median_ms`: a detector in a stack is judged by its slow frames too."""
+    return _per_stage(timings, lambda v: np.percentile(v, q))
+
+
+def _per_stage(timings: list[dict[str, float]], stat) -> dict[str, float]:
     stages = list(timings[0]) if timings else []
-    med = {k: float(np.median([t[k] for t in timings])) for k in stages}
-    med["geometric"] = float(np.median([sum(v for k, v in t.items() if k not in GEOMETRIC_EXCLUDES) for t in timings])) if timings else float("nan")
-    med["total"] = float(np.median([sum(t.values()) for t in timings])) if timings else float("nan")
-    return med
+    out = {k: float(stat([t[k] for t in timings])) for k in stages}
+    out["geometric"] = float(stat([sum(v for k, v in t.items() if k not in GEOMETRIC_EXCLUDES) for t in timings])) if timings else float("nan")
+    out["total"] = float(stat([sum(t.values()) for t in timings])) if timings else float("nan")
+    return out
 
 
 def side_fields(r) -> dict[str, np.ndarray]:

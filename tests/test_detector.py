@@ -345,5 +345,9 @@ def test_cli_detect_without_labels_or_network(tmp_path, capsys):
                for s in scans)
     capsys.readouterr()
     assert cli.main(["bench", str(data), "--frames", "3", "--warmup", "1", "--labels", "none"]) == 0
-    assert "labels none" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "labels none" in printed and "p90" in printed
+    # each stage's row: its median, then its 90th percentile, which is never below it
+    rows = [ln.split() for ln in printed.splitlines() if ln.strip().startswith(("features", "total"))]
+    assert len(rows) == 2 and all(r[2] == "ms" and r[4] == "ms" and float(r[3]) >= float(r[1]) for r in rows)
     assert cli.main(["detect", str(data), "--out", str(tmp_path / "bad"), "--labels", "nonsense"]) == 2

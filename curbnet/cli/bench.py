@@ -1,4 +1,4 @@
-"""`curbnet bench DATA`: median ms per detector stage, frames/s and peak RSS."""
+"""`curbnet bench DATA`: median and 90th-percentile ms per detector stage, frames/s and peak RSS."""
 from __future__ import annotations
 
 import argparse
@@ -15,7 +15,7 @@ from ..detector import DetectorConfig
 from ..errors import CurbnetInputError
 from ..io import load_sequence
 from ..label_modes import LABEL_MODES
-from ..runner import GEOMETRIC_EXCLUDES, make_detector, median_ms
+from ..runner import GEOMETRIC_EXCLUDES, make_detector, median_ms, percentile_ms
 from .args import non_negative_int, positive_int
 from .detect import SENSOR_HELP, THREADS_HELP, default_threads
 
@@ -56,13 +56,14 @@ def run(args: argparse.Namespace) -> int:
         if k >= args.warmup:
             timings.append(r.timings)
     wall = time.perf_counter() - t_start
-    med = median_ms(timings)
+    med, p90 = median_ms(timings), percentile_ms(timings, 90)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
     backend = getattr(getattr(det, "predictor", None), "backend", "?")   # onnxruntime, or torch
     cnn = f", CNN on {threads} thread{'s' if threads > 1 else ''} ({backend})" if args.labels == "model" else ""
     print(f"curbnet bench: {n} frames of {args.data}, labels {args.labels}{cnn}")
+    print(f"  {'stage':14s} {'median':>8s}    {'p90':>8s}")
     for k, v in med.items():
-        print(f"  {k:14s} {v:8.2f} ms")
+        print(f"  {k:14s} {v:8.2f} ms {p90[k]:8.2f} ms")
     print(f"  geometric stages exclude: {', '.join(GEOMETRIC_EXCLUDES)}")
     print(f"  frames/s (all stages, wall clock) {n / wall:.1f}")
     print(f"  peak RSS {peak_mb:.0f} MB")
