@@ -124,7 +124,8 @@ def detect_sequence(seq, det, out: Path, labels: str, config, data_name: str, wi
             names.append(scan.name)
             segments[scan.name] = [np.round(seg, 2).tolist() for seg in r.segments]
         summary = {"data": data_name, "labels": labels, "frames": len(names), "names": names,
-                   "median_ms": median_ms(timings), "segments": segments, "config": config_mod.to_dict(config)}
+                   "median_ms": median_ms(timings), "p90_ms": percentile_ms(timings, 90), "segments": segments,
+                   "config": config_mod.to_dict(config)}
         if seq_map is not None:
             summary["map"] = seq_map.counts()   # frames with a fit / track per side, points drawn
             seq_map.save(tmp / "map.png", f"curbnet detect --labels {labels}: {Path(data_name).name}, "

@@ -334,6 +334,8 @@ def test_cli_detect_without_labels_or_network(tmp_path, capsys):
     assert cli.main(["detect", str(data), "--out", str(out), "--labels", "none", "--no-map"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["labels"] == "none" and "cnn" not in summary["median_ms"]
+    assert summary["p90_ms"].keys() == summary["median_ms"].keys()
+    assert all(summary["p90_ms"][k] >= v for k, v in summary["median_ms"].items())
     det = CurbDetector()
     for s in scans:
         want = det.process(s.with_labels(None)).curb_points

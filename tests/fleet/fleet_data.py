@@ -41,11 +41,11 @@ def fleet_seqs(tmp_path_factory) -> Path:
 
 
 def output_digests(out: Path) -> dict:
-    """Per sequence folder: every .npz's arrays, map.png's bytes, summary.json without its timings."""
+    """Per sequence folder: every .npz's arrays, map.png's bytes, summary.json without its timings (median, p90)."""
     got = {}
     for d in sorted(p for p in out.iterdir() if p.is_dir()):
         s = json.loads((d / "summary.json").read_text())
-        s.pop("median_ms")
+        s.pop("median_ms"), s.pop("p90_ms")
         got[d.name] = {"npz": {p.name: npz_digest(p) for p in sorted(d.glob("*.npz"))},
                        "map": hashlib.sha256((d / "map.png").read_bytes()).hexdigest(), "summary": s}
     return got
