@@ -11,7 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
+from numba import njit
 
 from ..config import require
 
@@ -43,7 +46,13 @@ def on_fit(xy: np.ndarray, coef: np.ndarray, support: np.ndarray, tol: float) ->
 
 def _chain(pts: np.ndarray) -> np.ndarray:
     """(n,) an order of the (n, 2) points: from the one farthest from their centre, always to the
-    nearest not yet visited (a few dozen points: the O(n^2) walk is cheap)."""
+    nearest not yet visited (O(n^2), compiled: `_chain_numpy` is its reference)."""
+    return _chain_walk(np.ascontiguousarray(pts, dtype=np.float64),
+                       int(np.argmax(np.linalg.norm(pts - pts.mean(0), axis=1))))
+
+
+def _chain_numpy(pts: np.ndarray) -> np.ndarray:
+    """`_chain` in NumPy (the reference the tests compare it with)."""
     d = np.linalg.norm(pts[:, None] - pts[None], axis=2)         # (n, n) m
     order = [int(np.argmax(np.linalg.norm(pts - pts.mean(0), axis=1)))]
     seen = np.zeros(len(pts), dtype=bool)
@@ -53,6 +62,60 @@ def _chain(pts: np.ndarray) -> np.ndarray:
         order.append(int(np.argmin(row)))
         seen[order[-1]] = True
     return np.array(order)
+
+
+@njit(cache=True)
+def _chain_walk(pts: np.ndarray, start: int) -> np.ndarray:
+    """The nearest-neighbour walk of `_chain` from point start: the same distances as np.linalg.norm
+    (sqrt(dx^2 + dy^2)) and the first of equal ones, as np.argmin."""
+    n = pts.shape[0]
+    order = np.empty(n, np.int64)
+    seen = np.zeros(n, np.bool_)
+    order[0] = start
+    seen[start] = True
+    for k in range(1, n):
+        last = order[k - 1]
+        best, arg = np.inf, -1
+        for j in range(n):
+            if seen[j]:
+                continue
+            dx = pts[last, 0] - pts[j, 0]
+            dy = pts[last, 1] - pts[j, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best or arg < 0:
+                best, arg = d, j
+        order[k] = arg
+        seen[arg] = True
+    return order
+
+
+@njit(cache=True)
+def _components(pairs: np.ndarray, p: int) -> tuple[int, np.ndarray]:
+    """Connected components of p nodes linked by pairs (E, 2), numbered as scipy's
+    connected_components numbers an undirected graph's: in the order of each one's lowest node."""
+    parent = np.arange(p)
+    for e in range(pairs.shape[0]):
+        a, b = pairs[e, 0], pairs[e, 1]
+        while parent[a] != a:                                   # roots, halving the paths
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    label = np.full(p, -1, np.int64)
+    comp = np.empty(p, np.int64)
+    n = 0
+    for i in range(p):
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        if label[r] < 0:
+            label[r] = n
+            n += 1
+        comp[i] = label[r]
+    return n, comp
 
 
 def curb_segments(xy: np.ndarray, cfg: SegmentConfig) -> list[np.ndarray]:
@@ -68,13 +131,10 @@ def curb_segments(xy: np.ndarray, cfg: SegmentConfig) -> list[np.ndarray]:
     """
     if not cfg.enabled or xy.shape[0] < cfg.min_crossings:
         return []
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
     p = xy.shape[0]
     pairs = cKDTree(xy).query_pairs(cfg.link_m, output_type="ndarray")     # (E, 2)
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(p, p))
-    n, comp = connected_components(graph, directed=False)
+    n, comp = _components(np.ascontiguousarray(pairs, dtype=np.int64), p)   # (P,) component of each crossing
     out = []
     for k in np.flatnonzero(np.bincount(comp, minlength=n) >= cfg.min_crossings):
         pts = xy[comp == k]

@@ -28,3 +28,21 @@ def test_on_fit_claims_points_near_a_fit_inside_its_support():
     got = on_fit(xy, np.array([0.0, 0.0, 5.0]), np.array([-2.0, 12.0]), 0.3)
     assert got.tolist() == [True, True, False, False]
     assert not on_fit(xy, np.full(3, np.nan), np.array([0.0, 1.0]), 0.3).any()
+
+
+def test_compiled_components_and_chain_equal_scipy_and_numpy():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from curbnet.stages.segments import _chain, _chain_numpy, _components
+    rng = np.random.default_rng(3)
+    for p, e in ((1, 0), (7, 0), (40, 25), (300, 400), (300, 2000)):
+        pairs = np.sort(rng.integers(0, p, (e, 2)), axis=1).astype(np.int64)
+        pairs = pairs[pairs[:, 0] < pairs[:, 1]]
+        want_n, want = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(p, p)),
+                                            directed=False)
+        got_n, got = _components(pairs.reshape(-1, 2), p)
+        assert got_n == want_n and np.array_equal(got, want)
+    for n in (1, 2, 9, 120):
+        pts = rng.uniform(-20, 20, (n, 2))
+        pts[n // 2:n // 2 + 2] = pts[0]                        # equal distances: the first wins, as np.argmin
+        assert np.array_equal(_chain(pts), _chain_numpy(pts))
