@@ -77,6 +77,11 @@ def line_arc(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring:
     same : (M-1,) bool, consecutive entries on the same line
     pair_ok : (M-1,) bool, the gap is continuous (or a curb step)
     s : (M,) m, horizontal arc length, LINE_BREAK between lines, steps collapsed to zero
+
+    A collapsed run also shortens the height windows of the points beyond it: up to side_far past
+    a barrier's shadow the windows reach the road before it and read a step on flat ground
+    (simulated curve 101). Windows that stop at such runs were measured and not kept (README,
+    "Windows that stop at a collapsed face").
     """
     # One compiled pass (kernels.line_arc_kernel; step_jumps is its runs-of-gaps rule, in NumPy).
     return line_arc_kernel(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
