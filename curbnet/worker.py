@@ -3,8 +3,9 @@
 The geometric stages are compiled kernels (numba, `nogil=True`) joined by short NumPy steps; on
 two cores the column search runs beside the ring search (`stages.features.curb_features`) and
 the curb memory's search beside the fits (`detector.CurbDetector`); the network's input build and
-its decode run in two halves of the rows (`in_halves`, `model.predict.LabelPredictor`). Outputs are the same, bit for
-bit, as in line (each computation is the same; only when it runs changes).
+its decode each run in two halves of the rows (`in_halves`: `model.inputs.scan_to_tensor`,
+`model.predict.LabelPredictor`). Outputs are the same, bit for bit, as in line (each computation is
+the same; only when it runs changes).
 """
 from __future__ import annotations
 

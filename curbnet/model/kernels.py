@@ -14,7 +14,7 @@ from numba import njit
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def build_input(xyz, valid, height, ground, weak, intensity, first_row, inv_unit, slope_dr, slope_max,
-                intensity_max, scale, shift, out, row_start=-1, row_end=-1):
+                intensity_max, scale, shift, out, row_start, row_end):
     """Normalized CHANNELS (range, height, slope, ground, intensity, valid) of rows first_row.., cell-major.
 
     Parameters
@@ -26,13 +26,13 @@ def build_input(xyz, valid, height, ground, weak, intensity, first_row, inv_unit
     scale, shift : (C,) float32, 1 / std and -mean / std of the checkpoint's normalization
     out : (H - first_row, W, C) float32, filled: raw * scale + shift where valid; 0, and the valid
         channel's shift, where not (what `inputs.scan_to_tensor` writes)
-    row_start, row_end : only rows row_start .. row_end - 1 of the scan are filled (-1: first_row, H),
-        so two threads can each build a part (each cell reads only its own and the next row's data)
+    row_start, row_end : only rows row_start .. row_end - 1 of the scan (first_row <= row_start) are
+        filled, so two threads can each build a part (each cell reads only its own and the next row's data)
     """
     h, w = valid.shape
     c = out.shape[2]
     zero = np.float32(0.0)
-    for i in range(first_row if row_start < 0 else row_start, h if row_end < 0 else row_end):
+    for i in range(row_start, row_end):
         k = i - first_row
         for j in range(w):
             o = out[k, j]
@@ -67,8 +67,9 @@ def build_input(xyz, valid, height, ground, weak, intensity, first_row, inv_unit
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def decode(hwk, valid, want, first_row, a, b, labels, curb, confidence):
-    """Class ids, calibrated curb probability and class confidence of rows first_row.. from logits.
+def decode(hwk, valid, want, first_row, a, b, labels, curb, confidence, row_start, row_end):
+    """Class ids, calibrated curb probability and class confidence of rows row_start .. row_end - 1
+    (first_row <= row_start) from the logits of rows first_row.. (two threads may each take a part).
 
     Parameters
     ----------
@@ -79,11 +80,11 @@ def decode(hwk, valid, want, first_row, a, b, labels, curb, confidence):
     curb : (H, W) float32 out, 0 where invalid; confidence : (H, W) float32 out, the softmax
         probability of the label, 0 where not computed. Rows above first_row are left as they are.
     """
-    n, w, k1 = hwk.shape
+    w, k1 = hwk.shape[1], hwk.shape[2]
     k = k1 - 1
     one = np.float32(1.0)
-    for i in range(n):
-        r = i + first_row
+    for r in range(row_start, row_end):
+        i = r - first_row
         for j in range(w):
             if not valid[r, j]:
                 labels[r, j] = 0

@@ -32,7 +32,7 @@ from .. import classes, pandar64
 from ..errors import CurbnetInputError
 from ..scan import Scan
 from ..stages.ground import GroundModel
-from ..worker import beside, second_thread
+from ..worker import in_halves, second_thread
 from .checkpoint import DEFAULT_CHECKPOINT, curb_calibration, load_checkpoint
 from .infer import InferenceNet, bf16_is_fast
 from .inputs import CHANNELS, NormStats, class_confidence, decode_rows, first_row_below, scan_to_tensor
@@ -212,10 +212,7 @@ class LabelPredictor:
         a, b = np.float32(self.calibration[0]), np.float32(self.calibration[1])
         cells = hwk.numpy()                                             # (H - r0, W, K + 1) logits
         # The rows in two halves, the second on the stages' thread (each cell on its own: same bits).
-        half = cells.shape[0] // 2
-        rest = beside(pool, decode, cells[half:], scan.valid, want, r0 + half, a, b, labels, curb, confidence)
-        decode(cells[:half], scan.valid, want, r0, a, b, labels, curb, confidence)
-        rest()
+        in_halves(pool, r0, h, decode, cells, scan.valid, want, r0, a, b, labels, curb, confidence)
         return Prediction(labels, curb, confidence)
 
     def logits_of(self, scan: Scan, ground: GroundModel | None = None) -> tuple[torch.Tensor, int]:

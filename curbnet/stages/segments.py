@@ -9,9 +9,8 @@ neighbour first, so an L-shaped corner stays one polyline) and averaged in runs 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit

@@ -22,7 +22,7 @@ def test_decode_equals_the_torch_reference_ties_and_strides():
     labels = np.full((h, w), 99, np.uint8)
     curb = np.full((h, w), -1, np.float32)
     conf = np.full((h, w), -1, np.float32)
-    decode(hwk.numpy(), valid, want, r0, np.float32(3.9), np.float32(3.7), labels, curb, conf)
+    decode(hwk.numpy(), valid, want, r0, np.float32(3.9), np.float32(3.7), labels, curb, conf, r0, h)
     np.testing.assert_array_equal(labels[r0:], ref_labels[r0:])
     np.testing.assert_allclose(curb[r0:], ref_curb[r0:], atol=2e-6)
     np.testing.assert_allclose(conf[r0:], ref_conf[r0:], atol=2e-6)
