@@ -371,7 +371,7 @@ class CurbDetector:
 class LabelFreeDetector(CurbDetector):
     """`CurbDetector` on scans stripped of their labels: the ground model's split and the geometric
     stages, no network (`curbnet detect --labels none`). On the generalization sets of issue 11 it
-    scores as the hybrid does, in a third of the time (README, Results)."""
+    scores as the hybrid does, in a third of the time (docs/results.md)."""
 
     def process(self, scan: Scan) -> CurbResult:
         """Detect curbs in a scan; labels on the scan, if any, are not used."""

@@ -6,4 +6,4 @@ LABEL_MODES = ("gt", "model", "none")
 LABELS_HELP = ("model: the hybrid, RangeNet's classes and curb score on raw scans; gt: the paper's mode, "
                "ground-truth labels; none: raw scans without the network, the geometric stages on the "
                "ground model's split (a third of the hybrid's time, and as good on the streets no tuning "
-               "saw: README, Results)")
+               "saw: docs/results.md)")

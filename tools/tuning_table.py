@@ -1,4 +1,4 @@
-"""The tuning data's numbers, the only ones an option may be chosen on (README, Generalization).
+"""The tuning data's numbers, the only ones an option may be chosen on (docs/results.md, Generalization).
 
     .venv/bin/python tools/tuning_table.py [--modes none,model] [--sensors pandar64,hdl64]
         [--set features.back_edge_m=12 ...] [--no-real] [--workers 2]

@@ -1,5 +1,5 @@
 """How good and how fast a ground model is, measured against labels: the data behind the choice of
-`ground.method` (README, Ground model).
+`ground.method` (docs/results.md, Ground model).
 
     python -m curbnet.evaluate.ground DATA [--method columns|patchwork] [--frames 50-79] [--sim-seed 90000]
 

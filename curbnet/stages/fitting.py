@@ -36,7 +36,7 @@ class FitConfig:
     max_points: int = 1000        # points scored per hypothesis; more are subsampled (seeded)
     seed: int = 0                 # RANSAC random seed
     track_window: float = 0.0     # m, while a side is tracked only points this close to the track fit (0: off)
-    track_hypothesis: bool = True   # while a side is tracked, its curve is one more RANSAC hypothesis (README)
+    track_hypothesis: bool = True   # while a side is tracked, its curve is one more RANSAC hypothesis (docs/results.md)
     inner_bin: float = 2.0        # m, x bins in which only the innermost curb points are kept...
     inner_keep: float = 1.0       # m, ...those within this of the bin's smallest |y| (0: off)
 

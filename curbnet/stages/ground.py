@@ -48,9 +48,9 @@ and Car 17 % -> 1 %, with road and sidewalk unchanged; on Pandar64 streets and 0
 by more than 0.005. The detector without labels rose on the six HDL-64E tuning streets (mean F1
 0.686 -> 0.718; the hybrid 0.693 -> 0.717), hardly moved on the Pandar64 ones (0.752 -> 0.753) and
 on 002 (00-44 0.390 -> 0.370 through one false fit that came earlier, the hybrid 0.366 -> 0.367);
-its one look at the generalization sets failed its rule (README), so it stays off.
+its one look at the generalization sets failed its rule (docs/results.md), so it stays off.
 
-`stack_faces` (off by default: its one look at the generalization sets failed, README) catches the same climb after the
+`stack_faces` (off by default: its one look at the generalization sets failed, docs/results.md) catches the same climb after the
 walk, from what any ground cell may not do: a run of a column's consecutive ground cells (cells
 without a return skipped) whose horizontal ranges all lie within `foot_m` of each other, but whose
 heights span more than `obstacle_height`, stands on one spot, so it is an obstacle's face (a wall,
@@ -64,7 +64,7 @@ rows per row below the horizon (47 on the Pandar64), a few ms a frame.
 
 `PatchworkGround` runs Patchwork++ (`pypatchworkpp`, Lee et al. 2022) instead (`method:
 patchwork`); measured against the walk on the tuning data it found fewer of the road and sidewalk
-cells beside curbs on curves and at junctions, was less precise and took longer (README), and it
+cells beside curbs on curves and at junctions, was less precise and took longer (docs/results.md), and it
 has no notion of weak ground. `GroundModel` is what either returns: the ground mask, its weak
 part, and each cell's height above the ground in front of it (a CNN input that means the same on
 any sensor).
@@ -110,7 +110,7 @@ class GroundConfig:
                                       # a face sampled every few cm (a wall beside the HDL-64E; 0: off)
     stack_faces: bool = False         # a run of a column's ground cells within foot_m of each other in range but
                                       # rising over obstacle_height stands on one spot: all but its lowest are not
-                                      # ground (off: its look at the generalization sets failed, README)
+                                      # ground (off: its look at the generalization sets failed, docs/results.md)
     first_road_step: float = 0.03     # m, road_step of a column's first link, from the virtual cell under the sensor
                                       # (placed 3-15 cm too low past a crown: 002 frames 00-47); 0.2 keeps
                                       # more road, with sidewalk too (measured in the module docstring)

@@ -129,7 +129,7 @@ class SplitConfig:
     sidewalk_confidence: float = 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable
     road_confidence: float = 0.0      # 1, Road / Road Marking probability at or above which a cell is surely
                                       # road (`sure_road`): a step with such road on both sides is no curb
-                                      # (0: off; see the README on issue 11 for 0.7)
+                                      # (0: off; see docs/results.md, issue 11, for 0.7)
     road_share: float = 0.5           # 1, ...on both sides: both side windows hold at least this share of it
 
     def check(self) -> None:

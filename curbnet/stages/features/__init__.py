@@ -136,7 +136,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         # lost: unseen parked-driveways 0.670 -> 0.633, intersection 0.699 -> 0.687, against
         # SemanticKITTI 0.223 -> 0.267 and 002 test 0.011 -> 0.012; so 0 (off) is the default.
         # What does guard them by default: a raised side that itself climbs is a ramp, not a curb
-        # (column_rise_ratio, in line_candidates; README, the no-label detector).
+        # (column_rise_ratio, in line_candidates; docs/results.md, ramps along label-free columns).
         col_cfg = cfg if up is not None or cfg.column_height_min <= 0 else replace(
             cfg, height_min=max(cfg.height_min, cfg.column_height_min))
         col = line_candidates(col_p.T, col_of, col_of, w, False, col_cfg,

@@ -80,7 +80,7 @@ def line_arc(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int, ring:
 
     A collapsed run also shortens the height windows of the points beyond it: up to side_far past
     a barrier's shadow the windows reach the road before it and read a step on flat ground
-    (simulated curve 101). Windows that stop at such runs were measured and not kept (README,
+    (simulated curve 101). Windows that stop at such runs were measured and not kept (docs/results.md,
     "Windows that stop at a collapsed face").
     """
     # One compiled pass (kernels.line_arc_kernel; step_jumps is its runs-of-gaps rule, in NumPy).
