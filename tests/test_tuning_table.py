@@ -30,7 +30,18 @@ def test_one_street_task_scores_the_detector(monkeypatch):
     t = load_tool()
     monkeypatch.setattr(t, "FRAMES", 2)
     cfg = t.detector_config(None, [])
-    on = t.sim_task((cfg, "gt", "pandar64", "straight", 100, "default"))
-    off = t.sim_task((t.detector_config(None, ["features.height_min=0.25"]), "gt", "pandar64", "straight", 100, "default"))
+    on = t.sim_task((cfg, ("gt",), "pandar64", "straight", 100, "default"))["gt"]
+    off = t.sim_task((t.detector_config(None, ["features.height_min=0.25"]), ("gt",), "pandar64", "straight", 100,
+                      "default"))["gt"]
     assert 0.3 < on["f1"] <= 1.0 and on["truth_points"] > 0
     assert on["pred_points"] > off["pred_points"]                          # an override changes the detector
+
+
+def test_modes_sharing_the_simulated_scans_score_as_each_alone(monkeypatch):
+    # One task gives every mode's detector the same scan objects: no mode may see another's traces.
+    t = load_tool()
+    monkeypatch.setattr(t, "FRAMES", 2)
+    cfg = t.detector_config(None, [])
+    both = t.sim_task((cfg, ("model", "gt", "none"), "pandar64", "parked-cars", 100, "default"))
+    for m in ("model", "gt", "none"):
+        assert both[m] == t.sim_task((cfg, (m,), "pandar64", "parked-cars", 100, "default"))[m]

@@ -16,8 +16,8 @@ Point F1 (and tolerance P / R at 0.15 m, within 30 m) of the detector on:
 Modes as `curbnet detect --labels`: gt (true classes), none (the ground model, no network), model
 (the hybrid). `--set key=value` overrides the detector config (dotted keys, YAML values), so an
 option is measured against the shipped defaults in one command each. Tasks (one per street, sensor
-and mode; one per mode on 002) run on a process pool; every number is the same for any
---workers. Seeds are fixed: two runs print the same table.
+(one per street and sensor, every mode's detector on each simulated scan; one per mode on 002) run
+on a process pool; every number is the same for any --workers. Seeds are fixed: two runs print the same table.
 """
 from __future__ import annotations
 
@@ -70,15 +70,19 @@ def make(mode: str, cfg: DetectorConfig):
     return make_detector(mode, cfg, None, 1)
 
 
-def sim_task(job: tuple) -> dict:
-    """One street, sensor and mode: the scores over its frames."""
-    cfg, mode, sensor, scenario, seed, variation = job
+def sim_task(job: tuple) -> dict[str, dict]:
+    """One street and sensor, every mode: the scores over its frames per mode. Each scan is
+    simulated once and given to every mode's detector (simulating is a third of the work)."""
+    cfg, modes, sensor, scenario, seed, variation = job
     from curbnet import sim
-    det, board = make(mode, cfg), ScoreBoard()
+    dets = {m: make(m, cfg) for m in modes}
+    boards = {m: ScoreBoard() for m in modes}
     frames = int(FRAMES * (1.5 if scenario == "intersection" else 1))
     for scan, truth in sim.simulate(scenario, frames, seed, sensor=sensor, variation=variation):
-        board.add(det.process(scan).curb, truth.curb, scan.xyz, scored_cells(scan.xyz, scan.valid, MAX_RANGE_M))
-    return board.scores()
+        cells = scored_cells(scan.xyz, scan.valid, MAX_RANGE_M)
+        for m in modes:
+            boards[m].add(dets[m].process(scan).curb, truth.curb, scan.xyz, cells)
+    return {m: b.scores() for m, b in boards.items()}
 
 
 def real_task(job: tuple) -> dict[str, dict]:
@@ -124,11 +128,12 @@ def main(argv: list[str] | None = None) -> int:
     real = not a.no_real and (seq_dir / "lidar").is_dir()
     if not a.no_real and not real:
         print(f"tuning_table: no PandaSet 002 under {seq_dir}; simulated streets only", file=sys.stderr)
-    sim_jobs = [(cfg, m, s, sc, seed, a.variation) for s in sensors for m in modes for sc, seed in STREETS]
+    sim_jobs = [(cfg, tuple(modes), s, sc, seed, a.variation) for s in sensors for sc, seed in STREETS]
     real_jobs = [(cfg, m, str(seq_dir)) for m in modes] if real else []
     with ProcessPoolExecutor(max(1, a.workers)) as ex:
         real_done = [ex.submit(real_task, j) for j in real_jobs]    # the longest first
-        sim_res = {job[1:5]: got for job, got in zip(sim_jobs, ex.map(sim_task, sim_jobs))}   # (mode, sensor, street, seed)
+        sim_res = {(m, *job[2:5]): got[m] for job, got in zip(sim_jobs, ex.map(sim_task, sim_jobs))
+                   for m in modes}                                  # (mode, sensor, street, seed)
         real_res = [f.result() for f in real_done]
     print(f"overrides: {' '.join(a.set) or '(none: the shipped defaults)'}; simulated variation {a.variation!r}")
     print("F1 (tolP / tolR at 0.15 m), within 30 m")
