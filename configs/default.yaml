@@ -59,7 +59,7 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   height_max: 0.4  # m, upper limit (taller is a wall or a car)
   height_min_per_m: 0.004  # m per m of range beyond height_min_from, added to height_min (far rings are sparse and noisy: road crown, cross-slope and ring noise pass a fixed 5 cm test)
   height_min_from: 10.0  # m, range where the extra lower limit starts
-  band_m: 0.15  # m, cells within this arc of a height-step peak are curb
+  band_m: 0.1  # m, cells within this arc of a height-step peak are curb (0.15 until 2026-12-18)
   window_m: 0.3  # m, half window for smoothness and height deviation
   smoothness_min: 0.0  # 1, LOAM curvature lower limit (edge points are high)
   height_std_min: 0.0  # m, std of z over +-window_m, lower limit

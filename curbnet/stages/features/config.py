@@ -16,7 +16,7 @@ class FeatureConfig:
     height_max: float = 0.4          # m, upper limit (taller is a wall or a car)
     height_min_per_m: float = 0.004  # m per m of range beyond height_min_from, added to height_min...
     height_min_from: float = 10.0    # m, ...(far rings are sparse and noisy)
-    band_m: float = 0.15             # m, cells within this arc of a height-step peak are curb
+    band_m: float = 0.1              # m, cells within this arc of a height-step peak are curb (0.15 until 2026-12-18)
     window_m: float = 0.3            # m, half window for smoothness and height deviation
     smoothness_min: float = 0.0      # 1, LOAM curvature lower limit (edge points are high)
     height_std_min: float = 0.0      # m, std of z over +-window_m, lower limit
