@@ -15,9 +15,10 @@ Point F1 (and tolerance P / R at 0.15 m, within 30 m) of the detector on:
 
 Modes as `curbnet detect --labels`: gt (true classes), none (the ground model, no network), model
 (the hybrid). `--set key=value` overrides the detector config (dotted keys, YAML values), so an
-option is measured against the shipped defaults in one command each. Tasks (one per street, sensor
-(one per street and sensor, every mode's detector on each simulated scan; one per mode on 002) run
-on a process pool; every number is the same for any --workers. Seeds are fixed: two runs print the same table.
+option is measured against the shipped defaults in one command each. Tasks (one per street and
+sensor, and one for 002; each gives every mode's detector the same scans, read or simulated once)
+run on a process pool; every number is the same for any --workers. Seeds are fixed: two runs print
+the same table.
 """
 from __future__ import annotations
 
@@ -72,7 +73,7 @@ def make(mode: str, cfg: DetectorConfig):
 
 def sim_task(job: tuple) -> dict[str, dict]:
     """One street and sensor, every mode: the scores over its frames per mode. Each scan is
-    simulated once and given to every mode's detector (simulating is a third of the work)."""
+    simulated once and given to every mode's detector (simulating was half the work)."""
     cfg, modes, sensor, scenario, seed, variation = job
     from curbnet import sim
     dets = {m: make(m, cfg) for m in modes}
@@ -85,9 +86,10 @@ def sim_task(job: tuple) -> dict[str, dict]:
     return {m: b.scores() for m, b in boards.items()}
 
 
-def real_task(job: tuple) -> dict[str, dict]:
-    """002 frames 00-49 in order, one mode: the scores per part against the sequence truth."""
-    cfg, mode, data = job
+def real_task(job: tuple) -> dict[str, dict[str, dict]]:
+    """002 frames 00-49 in order, every mode: the scores per mode and part against the sequence
+    truth. The sequence is read and its truth gathered once (22 s here), for every mode's detector."""
+    cfg, modes, data = job
     from curbnet.io import load_sequence
     from curbnet.truth import SequenceTruth
     truth, kept = SequenceTruth(), []
@@ -95,12 +97,14 @@ def real_task(job: tuple) -> dict[str, dict]:
         t = truth.add(scan)                      # every frame's truth is gathered, the test frames' too...
         if int(scan.name) < 50:
             kept.append((scan, t))               # ...but the detector never runs on them here
-    det = make(mode, cfg)
-    boards = {k: ScoreBoard() for k in REAL_PARTS}
+    dets = {m: make(m, cfg) for m in modes}
+    boards = {m: {k: ScoreBoard() for k in REAL_PARTS} for m in modes}
     for scan, t in kept:
         part = next(k for k, (a, b) in REAL_PARTS.items() if a <= int(scan.name) < b)
-        boards[part].add(det.process(scan).curb, truth.mark(scan, t), scan.xyz, scored_cells(scan.xyz, scan.valid, MAX_RANGE_M))
-    return {k: b.scores() for k, b in boards.items()}
+        marked, cells = truth.mark(scan, t), scored_cells(scan.xyz, scan.valid, MAX_RANGE_M)
+        for m in modes:
+            boards[m][part].add(dets[m].process(scan).curb, marked, scan.xyz, cells)
+    return {m: {k: b.scores() for k, b in parts.items()} for m, parts in boards.items()}
 
 
 def cell(s: dict) -> str:
@@ -129,12 +133,11 @@ def main(argv: list[str] | None = None) -> int:
     if not a.no_real and not real:
         print(f"tuning_table: no PandaSet 002 under {seq_dir}; simulated streets only", file=sys.stderr)
     sim_jobs = [(cfg, tuple(modes), s, sc, seed, a.variation) for s in sensors for sc, seed in STREETS]
-    real_jobs = [(cfg, m, str(seq_dir)) for m in modes] if real else []
     with ProcessPoolExecutor(max(1, a.workers)) as ex:
-        real_done = [ex.submit(real_task, j) for j in real_jobs]    # the longest first
+        real_done = ex.submit(real_task, (cfg, tuple(modes), str(seq_dir))) if real else None   # the longest first
         sim_res = {(m, *job[2:5]): got[m] for job, got in zip(sim_jobs, ex.map(sim_task, sim_jobs))
                    for m in modes}                                  # (mode, sensor, street, seed)
-        real_res = [f.result() for f in real_done]
+        real_res = real_done.result() if real else {}                # mode -> part -> scores
     print(f"overrides: {' '.join(a.set) or '(none: the shipped defaults)'}; simulated variation {a.variation!r}")
     print("F1 (tolP / tolR at 0.15 m), within 30 m")
     for s in sensors:
@@ -147,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     if real:
         print(f"\nPandaSet 002, sequence truth: {'part':10s} " + "  ".join(f"{m:>26s}" for m in modes))
         for part in REAL_PARTS:
-            print(f"{'':30s}{part:10s} " + "  ".join(f"{cell(r[part]):>26s}" for r in real_res))
+            print(f"{'':30s}{part:10s} " + "  ".join(f"{cell(real_res[m][part]):>26s}" for m in modes))
     return 0
 
 
