@@ -40,6 +40,7 @@ split:  # SplitConfig (curbnet.stages.roi): how the hybrid's CNN refines the gro
   sidewalk_confidence: 0.6  # 1, Sidewalk / Ground probability above which ground is not drivable (road angles)
   road_confidence: 0.0  # 1, Road probability at or above which a cell is surely road: a step with it on both sides is no curb (0: off)
   road_share: 0.5  # 1, ...both side windows hold at least this share of sure road
+  raised_confidence: 0.0  # 1, Sidewalk / Ground probability at or above which a cell is the raised side of the faces a ring runs along (features.face_runs, which without classes are not searched; the ring and column crossings keep their geometric tests; 0: off)
 road_angles:  # RoadAnglesConfig (curbnet.stages.road_angles)
   sector_deg: 1.0  # deg, width of one beam sector
   beam_range: 30.0  # m, reach of a beam; obstacles farther away are ignored

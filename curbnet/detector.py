@@ -164,7 +164,7 @@ class CurbDetector:
 
     def process(self, scan: Scan, labels: np.ndarray | None = None,
                 curb_score: np.ndarray | None = None, split: RoadSplit | None = None,
-                road: np.ndarray | None = None) -> CurbResult:
+                road: np.ndarray | None = None, face_raised: np.ndarray | None = None) -> CurbResult:
         """Detect (and track) the curbs of one scan.
 
         Parameters
@@ -180,6 +180,9 @@ class CurbDetector:
         road : optional (H, W) bool, with `split`: cells surely road (the hybrid's `roi.sure_road`);
             a step with at least split.road_share of it on both sides is no curb (features.road_both's
             test on this road instead of the ground model's)
+        face_raised : optional (H, W) bool, with `split`: cells a network calls a curb's raised side
+            (the hybrid's Sidewalk / Ground, split.raised_confidence); only the faces a ring runs along
+            read them (`curb_features`), which without classes are not searched
         """
         cfg = self.config
         labels = scan.labels if labels is None else labels
@@ -239,7 +242,10 @@ class CurbDetector:
         feat_cfg, sure = cfg.features, None
         if road is not None and split is not None and not from_labels:
             feat_cfg, sure = replace(cfg.features, road_both=cfg.split.road_share), np.asarray(road, bool) & on_road
-        feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure, pool)
+        if face_raised is not None and np.shape(face_raised) != scan.shape:
+            raise CurbnetInputError(scan.source or scan.name or None, f"face_raised {np.shape(face_raised)} does not match the scan {scan.shape}")
+        face_up = None if from_labels or face_raised is None else np.asarray(face_raised, bool) & on_road
+        feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure, pool, face_up)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():
             log.info("%s: no curb candidates", scan.name)

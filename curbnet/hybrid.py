@@ -17,7 +17,7 @@ import numpy as np
 
 from .detector import CurbDetector, CurbResult, DetectorConfig
 from .scan import Scan
-from .stages.roi import split_from_ground, sure_road
+from .stages.roi import raised_cells, split_from_ground, sure_road
 
 
 class HybridDetector:
@@ -77,9 +77,12 @@ class HybridDetector:
             road = None
             if self.use_classes and cfg.split.road_confidence > 0:
                 road = sure_road(labels, confidence, split.on_road, cfg.split.road_confidence)
+            face_raised = None
+            if self.use_classes and cfg.split.raised_confidence > 0:
+                face_raised = raised_cells(labels, confidence, cfg.split.raised_confidence)
             unlabelled = scan.with_labels(None)
             t3 = time.perf_counter()
-            result = self.detector.process(unlabelled, None, score, split, road)
+            result = self.detector.process(unlabelled, None, score, split, road, face_raised)
         else:
             t3 = t2
             result = self.detector.process(scan, labels, score)

@@ -130,3 +130,25 @@ def test_a_step_the_cnn_surely_calls_road_on_both_sides_is_no_curb():
     assert b.curb.sum() > 100
     assert a.curb.sum() < 0.1 * b.curb.sum()                    # sure road everywhere: (almost) no curb
     assert (o.curb & b.curb).sum() >= 0.95 * b.curb.sum()       # the true classes keep the curbs
+
+
+def test_network_raised_side_adds_the_faces_a_ring_runs_along():
+    """split.raised_confidence: the network's Sidewalk / Ground are the raised side of face runs only.
+    With the true classes a first frame gains face cells and keeps every other; a network that
+    calls everything road gives no raised side, so nothing changes."""
+    from curbnet import config as C
+    from curbnet.classes import ROAD as road
+    from curbnet.detector import DetectorConfig
+    from curbnet.hybrid import HybridDetector
+    from curbnet.sim import simulate
+    d = C.to_dict(DetectorConfig())
+    d["split"]["raised_confidence"] = 0.6
+    on = C.from_dict(DetectorConfig, d)
+    scan, _ = next(iter(simulate("straight", 1, seed=5)))
+    o = HybridDetector(on, predictor=_Oracle(confidence=0.99)).process(scan)
+    b = HybridDetector(predictor=_Oracle(confidence=0.99)).process(scan)
+    assert (o.curb >= b.curb).all() and o.curb.sum() > b.curb.sum()
+    assert np.allclose(o.left, b.left, equal_nan=True) and np.allclose(o.right, b.right, equal_nan=True)
+    r_on = HybridDetector(on, predictor=_Stub(label=road, confidence=0.99)).process(scan)
+    r_off = HybridDetector(predictor=_Stub(label=road, confidence=0.99)).process(scan)
+    assert (r_on.curb == r_off.curb).all()

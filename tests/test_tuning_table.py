@@ -30,9 +30,9 @@ def test_one_street_task_scores_the_detector(monkeypatch):
     t = load_tool()
     monkeypatch.setattr(t, "FRAMES", 2)
     cfg = t.detector_config(None, [])
-    on = t.sim_task((cfg, ("gt",), "pandar64", "straight", 100, "default"))["gt"]
+    on = t.sim_task((cfg, ("gt",), "pandar64", "straight", 100, "default", None))["gt"]
     off = t.sim_task((t.detector_config(None, ["features.height_min=0.25"]), ("gt",), "pandar64", "straight", 100,
-                      "default"))["gt"]
+                      "default", None))["gt"]
     assert 0.3 < on["f1"] <= 1.0 and on["truth_points"] > 0
     assert on["pred_points"] > off["pred_points"]                          # an override changes the detector
 
@@ -42,6 +42,6 @@ def test_modes_sharing_the_simulated_scans_score_as_each_alone(monkeypatch):
     t = load_tool()
     monkeypatch.setattr(t, "FRAMES", 2)
     cfg = t.detector_config(None, [])
-    both = t.sim_task((cfg, ("model", "gt", "none"), "pandar64", "parked-cars", 100, "default"))
+    both = t.sim_task((cfg, ("model", "gt", "none"), "pandar64", "parked-cars", 100, "default", None))
     for m in ("model", "gt", "none"):
-        assert both[m] == t.sim_task((cfg, (m,), "pandar64", "parked-cars", 100, "default"))[m]
+        assert both[m] == t.sim_task((cfg, (m,), "pandar64", "parked-cars", 100, "default", None))[m]

@@ -1,7 +1,7 @@
 """The tuning data's numbers, the only ones an option may be chosen on (docs/results.md, Generalization).
 
     .venv/bin/python tools/tuning_table.py [--modes none,model] [--sensors pandar64,hdl64]
-        [--set features.back_edge_m=12 ...] [--no-real] [--workers 2]
+        [--set features.back_edge_m=12 ...] [--checkpoint RANGENET.pt] [--no-real] [--workers 2]
 
 Point F1 (and tolerance P / R at 0.15 m, within 30 m) of the detector on:
 - the simulated tuning streets per sensor: the six scenarios (straight, curve, parked-cars,
@@ -14,7 +14,7 @@ Point F1 (and tolerance P / R at 0.15 m, within 30 m) of the detector on:
   detector runs over 00-49 in order and never on the test frames 50-79).
 
 Modes as `curbnet detect --labels`: gt (true classes), none (the ground model, no network), model
-(the hybrid). `--set key=value` overrides the detector config (dotted keys, YAML values), so an
+(the hybrid, on the shipped network or `--checkpoint`'s). `--set key=value` overrides the detector config (dotted keys, YAML values), so an
 option is measured against the shipped defaults in one command each. Tasks (one per street and
 sensor, and one for 002; each gives every mode's detector the same scans, read or simulated once)
 run on a process pool; every number is the same for any --workers. Seeds are fixed: two runs print
@@ -66,17 +66,18 @@ def detector_config(base: Path | None, sets: list[str]) -> DetectorConfig:
         raise SystemExit(f"tuning_table: {err}") from None
 
 
-def make(mode: str, cfg: DetectorConfig):
+def make(mode: str, cfg: DetectorConfig, checkpoint: str | None = None):
+    """The mode's detector on one thread (a pool's worker); checkpoint: the hybrid's network (None: shipped)."""
     from curbnet.runner import make_detector
-    return make_detector(mode, cfg, None, 1)
+    return make_detector(mode, cfg, None if checkpoint is None else Path(checkpoint), 1)
 
 
 def sim_task(job: tuple) -> dict[str, dict]:
     """One street and sensor, every mode: the scores over its frames per mode. Each scan is
     simulated once and given to every mode's detector (simulating was half the work)."""
-    cfg, modes, sensor, scenario, seed, variation = job
+    cfg, modes, sensor, scenario, seed, variation, checkpoint = job
     from curbnet import sim
-    dets = {m: make(m, cfg) for m in modes}
+    dets = {m: make(m, cfg, checkpoint) for m in modes}
     boards = {m: ScoreBoard() for m in modes}
     frames = int(FRAMES * (1.5 if scenario == "intersection" else 1))
     for scan, truth in sim.simulate(scenario, frames, seed, sensor=sensor, variation=variation):
@@ -89,7 +90,7 @@ def sim_task(job: tuple) -> dict[str, dict]:
 def real_task(job: tuple) -> dict[str, dict[str, dict]]:
     """002 frames 00-49 in order, every mode: the scores per mode and part against the sequence
     truth. The sequence is read and its truth gathered once (22 s here), for every mode's detector."""
-    cfg, modes, data = job
+    cfg, modes, data, checkpoint = job
     from curbnet.io import load_sequence
     from curbnet.truth import SequenceTruth
     truth, kept = SequenceTruth(), []
@@ -97,7 +98,7 @@ def real_task(job: tuple) -> dict[str, dict[str, dict]]:
         t = truth.add(scan)                      # every frame's truth is gathered, the test frames' too...
         if int(scan.name) < 50:
             kept.append((scan, t))               # ...but the detector never runs on them here
-    dets = {m: make(m, cfg) for m in modes}
+    dets = {m: make(m, cfg, checkpoint) for m in modes}
     boards = {m: {k: ScoreBoard() for k in REAL_PARTS} for m in modes}
     for scan, t in kept:
         part = next(k for k, (a, b) in REAL_PARTS.items() if a <= int(scan.name) < b)
@@ -120,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variation", default="default", choices=("default", "train", "patched"),
                     help="the simulated streets' parameter ranges (curbnet.sim.scenarios; 'train' is the "
                          "domain-randomized one the CNN trained on; 'unseen' belongs to the generalization set)")
+    ap.add_argument("--checkpoint", default=None, help="RangeNet checkpoint of the model mode (default: the shipped one)")
     ap.add_argument("--no-real", action="store_true", help="skip PandaSet 002")
     ap.add_argument("--data", type=Path, default=None, help="data root (default: $CURBNET_DATA or ../shared/data)")
     ap.add_argument("--workers", type=int, default=2)
@@ -132,13 +134,14 @@ def main(argv: list[str] | None = None) -> int:
     real = not a.no_real and (seq_dir / "lidar").is_dir()
     if not a.no_real and not real:
         print(f"tuning_table: no PandaSet 002 under {seq_dir}; simulated streets only", file=sys.stderr)
-    sim_jobs = [(cfg, tuple(modes), s, sc, seed, a.variation) for s in sensors for sc, seed in STREETS]
+    sim_jobs = [(cfg, tuple(modes), s, sc, seed, a.variation, a.checkpoint) for s in sensors for sc, seed in STREETS]
     with ProcessPoolExecutor(max(1, a.workers)) as ex:
-        real_done = ex.submit(real_task, (cfg, tuple(modes), str(seq_dir))) if real else None   # the longest first
+        real_done = ex.submit(real_task, (cfg, tuple(modes), str(seq_dir), a.checkpoint)) if real else None   # the longest first
         sim_res = {(m, *job[2:5]): got[m] for job, got in zip(sim_jobs, ex.map(sim_task, sim_jobs))
                    for m in modes}                                  # (mode, sensor, street, seed)
         real_res = real_done.result() if real else {}                # mode -> part -> scores
-    print(f"overrides: {' '.join(a.set) or '(none: the shipped defaults)'}; simulated variation {a.variation!r}")
+    print(f"overrides: {' '.join(a.set) or '(none: the shipped defaults)'}; simulated variation {a.variation!r}"
+          + (f"; network {a.checkpoint}" if a.checkpoint else ""))
     print("F1 (tolP / tolR at 0.15 m), within 30 m")
     for s in sensors:
         print(f"\n{s}: {'street':22s} " + "  ".join(f"{m:>26s}" for m in modes))

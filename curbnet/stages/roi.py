@@ -131,12 +131,16 @@ class SplitConfig:
                                       # road (`sure_road`): a step with such road on both sides is no curb
                                       # (0: off; see docs/results.md, issue 11, for 0.7)
     road_share: float = 0.5           # 1, ...on both sides: both side windows hold at least this share of it
+    raised_confidence: float = 0.0    # 1, Sidewalk / Ground probability at or above which a cell is the raised side
+                                      # of the faces a ring runs along (features.face_runs; the crossings keep their
+                                      # geometric tests; 0: off, no face runs without classes)
 
     def check(self) -> None:
         require(0 < self.veto_confidence <= 1 and 0 < self.sidewalk_confidence <= 1, "split",
                 "veto_confidence and sidewalk_confidence lie in (0, 1]")
         require(0 <= self.road_confidence <= 1 and 0 < self.road_share <= 1, "split",
                 "road_confidence lies in [0, 1] (0: off) and road_share in (0, 1]")
+        require(0 <= self.raised_confidence <= 1, "split", "raised_confidence lies in [0, 1] (0: off)")
 
 
 @dataclass
@@ -168,6 +172,12 @@ def sure_road(labels: np.ndarray, confidence: np.ndarray, on_road: np.ndarray, m
     return on_road & (confidence >= min_confidence) & class_mask(labels, DRIVABLE_IDS)
 
 
+def raised_cells(labels: np.ndarray, confidence: np.ndarray, min_confidence: float) -> np.ndarray:
+    """(H, W) bool, cells a network calls Sidewalk / Ground with at least `min_confidence`: a curb's
+    possible raised side (labels (H, W) uint8 predicted curbnet ids, confidence (H, W) their probability)."""
+    return (confidence >= min_confidence) & class_mask(labels, (GROUND, SIDEWALK))
+
+
 def split_from_ground(ground, valid: np.ndarray, roi: np.ndarray, labels: np.ndarray | None = None,
                       confidence: np.ndarray | None = None, cfg: SplitConfig = SplitConfig()) -> RoadSplit:
     """The label-free split: the ground model's ground, refined by a network's classes where it is sure.
@@ -192,6 +202,6 @@ def split_from_ground(ground, valid: np.ndarray, roi: np.ndarray, labels: np.nda
         sure = confidence >= cfg.veto_confidence                         # (H, W) bool
         on_road = on_road & ~(ground.weak & sure & ~class_mask(labels, ON_ROAD_IDS))
         told = confidence >= cfg.sidewalk_confidence
-        side = told & class_mask(labels, (GROUND, SIDEWALK))
+        side = raised_cells(labels, confidence, cfg.sidewalk_confidence)
         drivable = on_road & (drivable | (told & class_mask(labels, DRIVABLE_IDS))) & ~side
     return RoadSplit(on_road, roi & valid & ~on_road, drivable)

@@ -112,3 +112,27 @@ def test_a_run_never_reaches_across_rings():
     split = _face_runs(p.T, line, ~face, face, FeatureConfig())
     assert whole.shape[0] == 1
     assert all(b <= half or a >= half for a, b in split)
+
+
+def test_face_raised_finds_the_face_runs_only():
+    # A network's raised side (the hybrid's Sidewalk / Ground, split.raised_confidence) gives face runs
+    # their class share; the crossings stay as without classes, and without it there is no run.
+    p, face = ring()
+    w = p.shape[0]
+    xyz = np.zeros((2, w, 3), dtype=np.float32)
+    xyz[1] = p
+    on = np.zeros((2, w), dtype=bool)
+    on[1] = True
+    drivable = on.copy()
+    drivable[1] = ~face
+    raised = np.zeros_like(on)
+    raised[1] = face
+    cfg = FeatureConfig(across_rings=False)
+    geometric = curb_features(xyz, on, cfg, None, None, drivable)
+    assert not geometric.curb[1][face].any()
+    net = curb_features(xyz, on, cfg, None, None, drivable, face_raised=raised)
+    assert net.curb[1][face].mean() >= 0.9
+    assert np.array_equal(net.foot, geometric.foot) and np.array_equal(net.cross_xy, geometric.cross_xy)
+    # Classes given as `raised` take precedence: face_raised is then not read.
+    both = curb_features(xyz, on, cfg, None, raised, drivable, face_raised=np.zeros_like(on))
+    assert np.array_equal(both.curb, curb_features(xyz, on, cfg, None, raised, drivable).curb)

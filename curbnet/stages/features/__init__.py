@@ -73,7 +73,7 @@ def road_beyond(drivable: np.ndarray) -> np.ndarray:
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                   score: np.ndarray | None = None, raised: np.ndarray | None = None,
                   drivable: np.ndarray | None = None, road: np.ndarray | None = None,
-                  pool: Executor | None = None) -> CurbFeatures:
+                  pool: Executor | None = None, face_raised: np.ndarray | None = None) -> CurbFeatures:
     """Curb candidate cells, their feet (the curb's bottom edge, the points the fits use) and crossings.
 
     Parameters
@@ -92,6 +92,9 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         road); without `raised` it replaces `road_beyond(drivable)` in features.road_both's test
     pool : optional executor with a free worker (`curbnet.worker.second_thread`): the column search
         runs on it beside the ring search (the same outputs, bit for bit); None: in line
+    face_raised : optional (H, W) bool, without `raised`: cells a network calls a curb's raised side,
+        read by the face runs only (the crossings keep their geometric tests, so a network unsure on
+        a scan unlike its training data removes none of them); ignored when `raised` is given
 
     Returns
     -------
@@ -162,7 +165,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         ring_noise.set_result(ring.noise)
     parts = [(ring, idx, ring_of[ring.foot])]                   # (crossings, entry -> sub cell, line of each crossing)
     # Faces a ring runs along (each a line by itself: no agreement needed), while the columns finish.
-    runs = (face_runs(ring_p, ring_of, drivable[rows].reshape(-1)[idx], None if up is None else up[idx], cfg)
+    face_up = up if up is not None or face_raised is None else face_raised[rows].reshape(-1)   # (h*W,) bool
+    runs = (face_runs(ring_p, ring_of, drivable[rows].reshape(-1)[idx], None if face_up is None else face_up[idx], cfg)
             if drivable is not None and cfg.face_runs else np.zeros((0, 2), np.int64))   # (R, 2) entry ranges
     if column_result is not None:
         parts.append(column_result())
