@@ -220,6 +220,52 @@ def _design(x: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:
     return A
 
 
+# Scale of x in the normal equations: with x / X_SCALE_M the columns x^2, x, 1 of the design are of
+# one size (x runs to 30 m, x^2 to 900 m^2), so A'^T A' keeps ~11 digits (A^T A itself ~7).
+X_SCALE_M = 30.0
+
+
+@njit(cache=True)
+def _normal_equations(x: np.ndarray, y: np.ndarray, w: np.ndarray, row_scale: float, prior_a: float,
+                      prior_b: float, scale: float):
+    """(3, 3) A'^T A' and (3,) A'^T b' of `_design`'s weighted rows in x' = x / scale, priors included.
+
+    A row of the design is sw (x^2, x, 1) with sw = sqrt(w) row_scale; in x' it is sw (x'^2, x', 1)
+    = row diag(1/s^2, 1/s, 1), so the coefficients come out as (a s^2, b s, c). A prior row a / std_a
+    becomes a' / (s^2 std_a): prior_a, prior_b are 1 / (s^2 std_a) and 1 / (s std_b) (0: off).
+    """
+    m = np.zeros((3, 3))
+    v = np.zeros(3)
+    for i in range(x.shape[0]):
+        sw2 = w[i] * row_scale * row_scale          # sw^2
+        u = x[i] / scale
+        u2 = u * u
+        r0, r1 = u2, u
+        m[0, 0] += sw2 * r0 * r0
+        m[0, 1] += sw2 * r0 * r1
+        m[0, 2] += sw2 * r0
+        m[1, 1] += sw2 * r1 * r1
+        m[1, 2] += sw2 * r1
+        m[2, 2] += sw2
+        v[0] += sw2 * r0 * y[i]
+        v[1] += sw2 * r1 * y[i]
+        v[2] += sw2 * y[i]
+    m[0, 0] += prior_a * prior_a
+    m[1, 1] += prior_b * prior_b
+    m[1, 0], m[2, 0], m[2, 1] = m[0, 1], m[0, 2], m[1, 2]
+    return m, v
+
+
+def _scaled_system(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig):
+    """`_normal_equations` of the refit's design (`_design`), and diag(1/s^2, 1/s, 1) (3,)."""
+    s = X_SCALE_M
+    pa = 1.0 / (s * s * cfg.curvature_std) if cfg.curvature_std > 0 else 0.0
+    pb = 1.0 / (s * cfg.slope_std) if cfg.slope_std > 0 else 0.0
+    m, v = _normal_equations(np.ascontiguousarray(x, np.float64), np.ascontiguousarray(y, np.float64),
+                             np.ascontiguousarray(w, np.float64), 1.0 / (0.5 * cfg.max_distance), pa, pb, s)
+    return m, v, np.array([1.0 / (s * s), 1.0 / s, 1.0])
+
+
 def fit_covariance(xy: np.ndarray, inliers: np.ndarray, cfg: FitConfig, weights: np.ndarray | None = None) -> np.ndarray:
     """(3, 3) covariance of a fit's (a, b, c) from its inliers (the refit's normal equations).
 
@@ -228,6 +274,19 @@ def fit_covariance(xy: np.ndarray, inliers: np.ndarray, cfg: FitConfig, weights:
     ego, comes out with a large b (and a) variance, so its lateral std grows fast away from its
     support: what the tracker should trust ahead. NaN (3, 3) without inliers.
     """
+    if not inliers.any():
+        return np.full((3, 3), np.nan)
+    w = np.ones(xy.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
+    x = xy[inliers, 0].astype(np.float64)
+    # (A^T A)^-1 = E (A'^T A')^-1 E with A = A' E^-1, E = diag(1/s^2, 1/s, 1) (`_normal_equations`);
+    # `fit_covariance_reference` forms A itself.
+    m, _, e = _scaled_system(x, np.zeros_like(x), w[inliers], cfg)
+    return e[:, None] * np.linalg.pinv(m) * e[None, :]
+
+
+def fit_covariance_reference(xy: np.ndarray, inliers: np.ndarray, cfg: FitConfig,
+                             weights: np.ndarray | None = None) -> np.ndarray:
+    """`fit_covariance` from the design matrix itself: pinv(A^T A) (the tests' reference)."""
     if not inliers.any():
         return np.full((3, 3), np.nan)
     w = np.ones(xy.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
@@ -244,6 +303,17 @@ def _refit(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.nd
     """
     # Zero-mean Gaussian priors: rows a / std_a = 0 and b / std_b = 0 (a short stretch, or one
     # only behind the ego, pins a and b poorly; the data outweigh the priors when they span more).
+    # With both priors the normal equations are positive definite: solved in x / X_SCALE_M (one
+    # pass, `_normal_equations`), then (a, b, c) = E (a', b', c'). Without a prior they may be
+    # singular (one x): the least squares of `_refit_reference`.
+    if not (cfg.curvature_std > 0 and cfg.slope_std > 0 and x.size):
+        return _refit_reference(x, y, w, cfg)
+    m, v, e = _scaled_system(x, y, w, cfg)
+    return np.linalg.solve(m, v) * e
+
+
+def _refit_reference(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig) -> np.ndarray:
+    """`_refit` as least squares over the design matrix (np.linalg.lstsq; the tests' reference)."""
     A = _design(x, w, cfg)
     rhs = np.zeros(A.shape[0])
     rhs[:x.size] = y * np.sqrt(w) / (0.5 * cfg.max_distance)

@@ -145,3 +145,27 @@ def test_an_extra_hypothesis_wins_only_when_it_scores_higher():
     found, inl = ransac_quadratic(xy, few, extra=np.array([[0.004, 0.05, 5.0]]))
     assert not np.allclose(lost, [0.004, 0.05, 5.0], atol=[5e-4, 0.01, 0.05])
     assert np.allclose(found, [0.004, 0.05, 5.0], atol=[5e-4, 0.01, 0.05]) and inl[:n].mean() > 0.9
+
+
+@pytest.mark.parametrize("priors", [(0.001, 0.1), (0.0, 0.0)])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_refit_and_covariance_equal_their_design_matrix_references(priors, seed):
+    # The normal equations in x / 30 m (one compiled pass) against least squares and pinv(A^T A)
+    # over the design matrix itself, on short, long, behind-only and weighted stretches.
+    from curbnet.stages.fitting import _refit, _refit_reference, fit_covariance, fit_covariance_reference
+    rng = np.random.default_rng(seed)
+    cfg = FitConfig(curvature_std=priors[0], slope_std=priors[1])
+    for lo, hi, n in ((-30.0, 30.0, 2000), (14.0, 17.0, 40), (-28.0, -13.0, 25), (-2.0, 2.0, 6)):
+        x = rng.uniform(lo, hi, n)
+        y = 4.0 + 0.02 * x + 0.0005 * x * x + rng.normal(0, 0.03, n)
+        w = rng.uniform(0.05, 1.0, n)
+        fast, ref = _refit(x, y, w, cfg), _refit_reference(x, y, w, cfg)
+        assert np.allclose(fast, ref, rtol=1e-7, atol=1e-9), (lo, hi, fast, ref)
+        xy, inl = np.column_stack([x, y]), rng.random(n) < 0.9
+        inl[:3] = True
+        c_fast, c_ref = fit_covariance(xy, inl, cfg, w), fit_covariance_reference(xy, inl, cfg, w)
+        assert np.allclose(c_fast, c_ref, rtol=1e-6, atol=1e-12 * np.abs(c_ref).max())
+    # One x without priors: singular normal equations, the least squares' minimum-norm answer.
+    one = np.full(5, 3.0)
+    assert np.allclose(_refit(one, np.full(5, 2.0), np.ones(5), FitConfig(curvature_std=0, slope_std=0)),
+                       _refit_reference(one, np.full(5, 2.0), np.ones(5), FitConfig(curvature_std=0, slope_std=0)))
