@@ -244,7 +244,7 @@ class CurbDetector:
             feat_cfg, sure = replace(cfg.features, road_both=cfg.split.road_share), np.asarray(road, bool) & on_road
         if face_raised is not None and np.shape(face_raised) != scan.shape:
             raise CurbnetInputError(scan.source or scan.name or None, f"face_raised {np.shape(face_raised)} does not match the scan {scan.shape}")
-        face_up = None if from_labels or face_raised is None else np.asarray(face_raised, bool) & on_road
+        face_up = None if from_labels or face_raised is None else np.asarray(face_raised, bool)   # read on on-road cells only
         feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure, pool, face_up)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():

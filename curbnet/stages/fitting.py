@@ -238,17 +238,16 @@ def _normal_equations(x: np.ndarray, y: np.ndarray, w: np.ndarray, row_scale: fl
     v = np.zeros(3)
     for i in range(x.shape[0]):
         sw2 = w[i] * row_scale * row_scale          # sw^2
-        u = x[i] / scale
+        u = x[i] / scale                            # the row's columns: u^2, u, 1
         u2 = u * u
-        r0, r1 = u2, u
-        m[0, 0] += sw2 * r0 * r0
-        m[0, 1] += sw2 * r0 * r1
-        m[0, 2] += sw2 * r0
-        m[1, 1] += sw2 * r1 * r1
-        m[1, 2] += sw2 * r1
+        m[0, 0] += sw2 * u2 * u2
+        m[0, 1] += sw2 * u2 * u
+        m[0, 2] += sw2 * u2
+        m[1, 1] += sw2 * u * u
+        m[1, 2] += sw2 * u
         m[2, 2] += sw2
-        v[0] += sw2 * r0 * y[i]
-        v[1] += sw2 * r1 * y[i]
+        v[0] += sw2 * u2 * y[i]
+        v[1] += sw2 * u * y[i]
         v[2] += sw2 * y[i]
     m[0, 0] += prior_a * prior_a
     m[1, 1] += prior_b * prior_b

@@ -78,18 +78,24 @@ def test_a_bent_run_is_not_a_face():
     assert face_runs(p, ~face, face, FeatureConfig(face_tol_m=0.05)).shape[0] >= 1
 
 
-@pytest.mark.parametrize("fit", [False, True])
-def test_curb_features_mark_face_runs_and_fit_them_when_asked(fit):
+def ring_scan():
+    """`ring()` as a two-row scan (row 1 the ring, row 0 empty): points, face mask, (2, W, 3) xyz, and
+    (2, W) on-road, drivable (all but the face) and raised (the face) masks."""
     p, face = ring()
     w = p.shape[0]
     xyz = np.zeros((2, w, 3), dtype=np.float32)
-    xyz[1] = p                                              # row 1: the ring; row 0 empty
+    xyz[1] = p
     on = np.zeros((2, w), dtype=bool)
     on[1] = True
     drivable = on.copy()
     drivable[1] = ~face
     raised = np.zeros_like(on)
     raised[1] = face
+    return p, face, xyz, on, drivable, raised
+
+@pytest.mark.parametrize("fit", [False, True])
+def test_curb_features_mark_face_runs_and_fit_them_when_asked(fit):
+    p, face, xyz, on, drivable, raised = ring_scan()
     cfg = FeatureConfig(face_fit=fit, across_rings=False)
     feat = curb_features(xyz, on, cfg, None, raised, drivable)
     assert feat.curb[1][face].mean() >= 0.9
@@ -117,16 +123,7 @@ def test_a_run_never_reaches_across_rings():
 def test_face_raised_finds_the_face_runs_only():
     # A network's raised side (the hybrid's Sidewalk / Ground, split.raised_confidence) gives face runs
     # their class share; the crossings stay as without classes, and without it there is no run.
-    p, face = ring()
-    w = p.shape[0]
-    xyz = np.zeros((2, w, 3), dtype=np.float32)
-    xyz[1] = p
-    on = np.zeros((2, w), dtype=bool)
-    on[1] = True
-    drivable = on.copy()
-    drivable[1] = ~face
-    raised = np.zeros_like(on)
-    raised[1] = face
+    p, face, xyz, on, drivable, raised = ring_scan()
     cfg = FeatureConfig(across_rings=False)
     geometric = curb_features(xyz, on, cfg, None, None, drivable)
     assert not geometric.curb[1][face].any()
