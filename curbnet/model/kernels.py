@@ -67,20 +67,22 @@ def build_input(xyz, valid, height, ground, weak, intensity, first_row, inv_unit
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def decode(hwk, valid, want, first_row, a, b, labels, curb, confidence, row_start, row_end):
+def decode(hwk, src, valid, want, first_row, a, b, labels, curb, confidence, row_start, row_end):
     """Class ids, calibrated curb probability and class confidence of rows row_start .. row_end - 1
     (first_row <= row_start) from the logits of rows first_row.. (two threads may each take a part).
 
     Parameters
     ----------
-    hwk : (H - first_row, W, K + 1) float32 logits, cell-major, the curb logit last
+    hwk : (H - first_row, W', K + 1) float32 logits, cell-major, the curb logit last
+    src : (W,) int64, the logits' column of each scan column (`predict.column_maps`; the identity
+        when the network ran on the scan's own columns)
     valid, want : (H, W) bool; the confidence is computed at valid `want` cells only
     a, b : float32, the curb calibration sigmoid(a * logit + b)
     labels : (H, W) uint8 out, argmax + 1 (the first of equal maxima, as torch), 0 where invalid
     curb : (H, W) float32 out, 0 where invalid; confidence : (H, W) float32 out, the softmax
         probability of the label, 0 where not computed. Rows above first_row are left as they are.
     """
-    w, k1 = hwk.shape[1], hwk.shape[2]
+    w, k1 = src.shape[0], hwk.shape[2]
     k = k1 - 1
     one = np.float32(1.0)
     for r in range(row_start, row_end):
@@ -91,7 +93,7 @@ def decode(hwk, valid, want, first_row, a, b, labels, curb, confidence, row_star
                 curb[r, j] = 0
                 confidence[r, j] = 0
                 continue
-            z = hwk[i, j]
+            z = hwk[i, src[j]]
             best = 0
             m = z[0]
             for q in range(1, k):

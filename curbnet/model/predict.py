@@ -13,6 +13,14 @@ about a quarter faster on CPUs without AMX). Besides that forward:
   cells get Unlabelled, which is off-road, so to the detector they stay what they are (obstacles
   for the road angles, off-road points for registration), and curb score 0. RangeNet downsamples
   width only, so a row crop is a legal input (it was trained on crops).
+- The network runs at most at the column pitch it was trained on. It saw only Pandar64 rings
+  (1856 columns, 0.194 deg); a scan with more columns per ring (the HDL-64E's 2240, 0.161 deg) is
+  resampled to `columns` by nearest column, and every scan column takes the class and curb score
+  of the network column that holds its centre (`column_maps`). Objects then span as many columns
+  as in training, and the forward runs on fewer cells (HDL-64E: 17 % fewer; on the SemanticKITTI
+  frame the prediction took 27.5 instead of 31.3 ms, and the hybrid's F1 rose 0.249 -> 0.262,
+  docs/results.md). Narrower scans run on their own columns (upsampling was measured on nothing);
+  `columns=None` runs every scan on its own columns.
 - The input buffer is reused between frames; normalize and decode are a few whole-array torch ops.
 
 A predictor is not thread-safe (it reuses its input buffer): use one per thread.
@@ -39,6 +47,7 @@ from .inputs import CHANNELS, NormStats, class_confidence, decode_rows, first_ro
 from .net import fuse_bn
 
 SKIP_ABOVE_DEG = 0.1      # deg, sensor frame: leading rows looking higher are not run (see the module docstring)
+RUN_COLUMNS = pandar64.W  # columns per ring the network runs on at most: the Pandar64's, all it trained on
 SKIPPED_LABEL = classes.UNLABELLED
 PRECISIONS = ("auto", "fp32", "bf16")
 BACKENDS = ("auto", "torch", "onnxruntime")
@@ -51,6 +60,20 @@ class Prediction:
     labels: np.ndarray       # (H, W) uint8 curbnet ids 1..13, 0 where there is no return
     curb: np.ndarray         # (H, W) float32 calibrated curb probability, 0 where there is no return
     confidence: np.ndarray   # (H, W) float32 probability of the label (at the cells asked for; 0 elsewhere)
+
+
+def column_maps(width: int, run: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest-column resampling between a scan's `width` columns per ring and the network's `run`.
+
+    Returns
+    -------
+    take : (run,) int64, the scan column at the centre of each network column
+    back : (width,) int64, the network column that holds each scan column's centre; with
+        run <= width, back[take] is the identity (each network column reads back its own)
+    """
+    take = ((np.arange(run) + 0.5) * (width / run)).astype(np.int64)
+    back = ((np.arange(width) + 0.5) * (run / width)).astype(np.int64)
+    return take, back
 
 
 class LabelPredictor:
@@ -77,18 +100,23 @@ class LabelPredictor:
     onnx_model : path or bytes of the model's ONNX export (`onnx_backend.export`); None: none
     compiled : build the input and decode the logits with the numba kernels (curbnet.model.kernels);
         False: the NumPy / torch reference passes (equal labels; probabilities to float32 rounding)
+    columns : columns per ring the network runs on at most (wider scans are resampled to it, see
+        the module docstring); None: every scan's own
     """
 
     def __init__(self, model: torch.nn.Module, stats: NormStats, info: dict | None = None,
                  skip_above_deg: float | None = SKIP_ABOVE_DEG, precision: str = "auto",
                  threads: int | None = None, calibration: tuple[float, float] = (1.0, 0.0),
-                 backend: str = "auto", onnx_model: str | Path | bytes | None = None, compiled: bool = True):
+                 backend: str = "auto", onnx_model: str | Path | bytes | None = None, compiled: bool = True,
+                 columns: int | None = RUN_COLUMNS):
         if backend not in BACKENDS:
             raise CurbnetInputError("predictor", f"backend must be one of {BACKENDS}, got {backend!r}")
         if precision not in PRECISIONS:
             raise CurbnetInputError("predictor", f"precision must be one of {PRECISIONS}, got {precision!r}")
         if threads is not None and threads < 1:
             raise CurbnetInputError("predictor", f"threads must be >= 1 or None, got {threads}")
+        if columns is not None and columns < 1:
+            raise CurbnetInputError("predictor", f"columns must be >= 1 or None, got {columns}")
         from . import onnx_backend
         self.weights_digest = onnx_backend.weights_digest(model)   # of the weights as trained (not folded)
         self.model = fuse_bn(model.eval()).to(memory_format=torch.channels_last)  # the reference forward
@@ -104,6 +132,8 @@ class LabelPredictor:
         if self.net is None:
             self.net = InferenceNet(self.model, torch.bfloat16 if self.precision == "bf16" else torch.float32)
         self.col_multiple = 2 ** len(self.model.downs)   # width must divide by this (else padded circularly)
+        self.columns = columns
+        self._maps: dict[int, tuple[np.ndarray | None, np.ndarray]] = {}   # scan width -> (take, back)
         self._buf = torch.empty(0)                  # (rows * W * C,) float32 input buffer, grown as needed
 
     def _ort(self, backend: str, onnx_model):
@@ -127,7 +157,7 @@ class LabelPredictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, **kwargs) -> "LabelPredictor":
         """Load a checkpoint; None means the one shipped in curbnet/weights/rangenet.pt.
-        Keyword arguments go to the constructor (skip_above_deg, precision, threads, backend); its
+        Keyword arguments go to the constructor (skip_above_deg, precision, threads, backend, columns); its
         ONNX export is taken from beside it (`onnx_backend.onnx_path`) when there is one."""
         from .onnx_backend import onnx_path
         path = DEFAULT_CHECKPOINT if path is None else path
@@ -153,6 +183,23 @@ class LabelPredictor:
     def first_row(self, scan: Scan) -> int:
         """The first row the network runs on (0 with skip_above_deg None)."""
         return 0 if self.skip_above_deg is None else first_row_below(scan, self.skip_above_deg)
+
+    def column_map(self, width: int) -> tuple[np.ndarray | None, np.ndarray]:
+        """(take, back) of `column_maps` for scans `width` columns wide; take None where the network
+        runs on the scan's own columns (back then the identity)."""
+        if width not in self._maps:
+            if self.columns is None or width <= self.columns:
+                self._maps[width] = (None, np.arange(width, dtype=np.int64))
+            else:
+                self._maps[width] = column_maps(width, self.columns)
+        return self._maps[width]
+
+    def _run(self, x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
+        """(C, h, W) normalized input -> (h, W', K+1) logits at the network's columns, and back (W,)."""
+        take, back = self.column_map(x.shape[-1])
+        if take is not None:   # cell-major (h, W', C) copy of the network's columns, as the forward takes it
+            x = torch.index_select(x.permute(1, 2, 0), 1, torch.from_numpy(take)).permute(2, 0, 1)
+        return self._forward(x), back
 
     def _forward(self, x: torch.Tensor) -> torch.Tensor:
         """(C, h, W) normalized input -> (h, W, K+1) float32 logits; pads the width circularly if needed."""
@@ -200,8 +247,10 @@ class LabelPredictor:
         pool = second_thread() if (self.threads or torch.get_num_threads()) > 1 else None
         x = scan_to_tensor(scan, self.stats, r0, self._buf[:n].view(h - r0, w, len(CHANNELS)), ground,
                            compiled=self.compiled, pool=pool)
-        hwk = self._forward(x)
+        hwk, back = self._run(x)                                         # (h - r0, W', K + 1), (W,)
         if not self.compiled:   # the torch reference of kernels.decode
+            if hwk.shape[1] != w:
+                hwk = hwk[:, torch.from_numpy(back)]
             labels, curb = decode_rows(hwk, scan.valid, r0, SKIPPED_LABEL, self.calibration)
             return Prediction(labels, curb, class_confidence(hwk, want & scan.valid, r0))
         from .kernels import decode
@@ -212,7 +261,7 @@ class LabelPredictor:
         a, b = np.float32(self.calibration[0]), np.float32(self.calibration[1])
         cells = hwk.numpy()                                             # (H - r0, W, K + 1) logits
         # The rows in two halves, the second on the stages' thread (each cell on its own: same bits).
-        in_halves(pool, r0, h, decode, cells, scan.valid, want, r0, a, b, labels, curb, confidence)
+        in_halves(pool, r0, h, decode, cells, back, scan.valid, want, r0, a, b, labels, curb, confidence)
         return Prediction(labels, curb, confidence)
 
     def logits_of(self, scan: Scan, ground: GroundModel | None = None) -> tuple[torch.Tensor, int]:
@@ -221,7 +270,8 @@ class LabelPredictor:
         h, w = scan.shape
         if r0 >= h:
             return torch.zeros(0, w, classes.NUM_CLASSES + 1), r0
-        return self._forward(scan_to_tensor(scan, self.stats, r0, None, ground)).clone(), r0
+        hwk, back = self._run(scan_to_tensor(scan, self.stats, r0, None, ground))
+        return (hwk.clone() if hwk.shape[1] == w else hwk[:, torch.from_numpy(back)]), r0
 
 
 def bench(n: int = 50, threads: int = 2, path: str | Path | None = None, precision: str = "auto",

@@ -416,6 +416,55 @@ def test_predict_without_rows_to_run(tmp_path):
     assert np.all(labels == np.where(scan.valid, 1, 0)) and not curb.any()
 
 
+@pytest.mark.parametrize("width, run", [(2240, 1856), (2048, 1856), (1857, 1856), (64, 48)])
+def test_column_maps_nearest_and_round_trip(width, run):
+    from curbnet.model.predict import column_maps
+    take, back = column_maps(width, run)
+    assert take.shape == (run,) and back.shape == (width,)
+    assert take.min() >= 0 and take.max() < width and back.min() >= 0 and back.max() < run
+    assert (np.diff(take) >= 1).all() and (np.diff(back) >= 0).all()
+    np.testing.assert_array_equal(back[take], np.arange(run))        # each network column reads back its own
+    # every scan column's centre lies inside the network column it takes (pitch units of the network)
+    centre = (np.arange(width) + 0.5) * run / width
+    assert ((centre >= back) & (centre < back + 1)).all()
+
+
+def test_predict_resamples_wider_scans_to_the_network_columns(tmp_path):
+    """A scan wider than `columns` runs on `columns` network columns (the scan's columns at their
+    centres) and every scan column takes its network column's output: the same as the reference
+    composition (gather, eager RangeNet, torch decode); narrower scans and columns=None run as they are."""
+    from curbnet.model.inputs import decode
+    from curbnet.model.predict import column_maps
+    from curbnet.stages.ground import column_ground, GroundConfig
+    path, stats = _saved(tmp_path)
+    scan, _ = tiny_scan(11, w=64)
+    ground = column_ground(scan.xyz, scan.valid, GroundConfig())
+    pred = LabelPredictor.from_checkpoint(path, precision="fp32", skip_above_deg=None, columns=48)
+    got = pred.predict_all(scan, ground, scan.valid)
+    take, back = column_maps(64, 48)
+    assert pred.column_map(64)[0] is not None and pred.column_map(48)[0] is None and pred.column_map(40)[0] is None
+    x = torch.from_numpy(normalize(input_channels(scan, ground), stats))[None][..., take]   # (1, C, H, 48)
+    with torch.no_grad():
+        logits = pred.model(x)[0][..., back]                                  # (K + 1, H, 64)
+    want_labels, want_curb = decode(logits, scan.valid)
+    np.testing.assert_array_equal(got.labels, want_labels)
+    np.testing.assert_allclose(got.curb, want_curb, atol=1e-5)
+    ref = LabelPredictor.from_checkpoint(path, precision="fp32", skip_above_deg=None, columns=48, compiled=False)
+    np.testing.assert_array_equal(ref.predict_all(scan, ground).labels, got.labels)
+    # Scan columns that share a network column share its class and score.
+    v = scan.valid & scan.valid[:, take[back]]
+    np.testing.assert_array_equal(got.labels[v], got.labels[:, take[back]][v])
+    own = LabelPredictor.from_checkpoint(path, precision="fp32", skip_above_deg=None, columns=None)
+    x64 = torch.from_numpy(normalize(input_channels(scan, ground), stats))[None]
+    with torch.no_grad():
+        native_labels, _ = decode(own.model(x64)[0], scan.valid)
+    np.testing.assert_array_equal(own.predict_all(scan, ground).labels, native_labels)
+    logits_of, r0 = pred.logits_of(scan, ground)
+    assert r0 == 0 and tuple(logits_of.shape) == (16, 64, NUM_CLASSES + 1)
+    with pytest.raises(CurbnetInputError, match="columns"):
+        LabelPredictor.from_checkpoint(path, columns=0)
+
+
 def test_predictor_options(tmp_path):
     path, _ = _saved(tmp_path)
     with pytest.raises(CurbnetInputError, match="precision"):

@@ -22,12 +22,20 @@ def test_decode_equals_the_torch_reference_ties_and_strides():
     labels = np.full((h, w), 99, np.uint8)
     curb = np.full((h, w), -1, np.float32)
     conf = np.full((h, w), -1, np.float32)
-    decode(hwk.numpy(), valid, want, r0, np.float32(3.9), np.float32(3.7), labels, curb, conf, r0, h)
+    decode(hwk.numpy(), np.arange(w), valid, want, r0, np.float32(3.9), np.float32(3.7), labels, curb, conf, r0, h)
     np.testing.assert_array_equal(labels[r0:], ref_labels[r0:])
     np.testing.assert_allclose(curb[r0:], ref_curb[r0:], atol=2e-6)
     np.testing.assert_allclose(conf[r0:], ref_conf[r0:], atol=2e-6)
     assert (labels[:r0] == 99).all()                                   # rows above first_row are the caller's
     assert (labels[r0:][~valid[r0:]] == 0).all() and (conf[r0:][~(want & valid)[r0:]] == 0).all()
+
+    # A column map: each scan column reads its network column's logits (the resampled forward's).
+    src = ((np.arange(w) + 0.5) * (31 / w)).astype(np.int64)            # (w,) of 31 network columns
+    net = torch.from_numpy(logits)[:, :31]
+    ref_labels, ref_curb = decode_rows(net[:, torch.from_numpy(src)], valid, r0, 1, (3.9, 3.7))
+    decode(np.ascontiguousarray(net.numpy()), src, valid, want, r0, np.float32(3.9), np.float32(3.7), labels, curb, conf, r0, h)
+    np.testing.assert_array_equal(labels[r0:], ref_labels[r0:])
+    np.testing.assert_allclose(curb[r0:], ref_curb[r0:], atol=2e-6)
 
 
 def test_build_input_equals_the_numpy_reference_with_garbage_in_invalid_cells():
