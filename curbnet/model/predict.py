@@ -76,6 +76,15 @@ def column_maps(width: int, run: int) -> tuple[np.ndarray, np.ndarray]:
     return take, back
 
 
+def trained_columns(train_config: dict | None) -> int | None:
+    """The columns per ring a checkpoint's network trained on: RUN_COLUMNS when all its scans were
+    Pandar64 rings (002 and the simulator's Pandar64, `data.sim_sensors`; checkpoints from before
+    that option had nothing else), None when it saw other sensors' pitches too (then every scan runs
+    on its own columns)."""
+    sensors = ((train_config or {}).get("data") or {}).get("sim_sensors") or ["pandar64"]
+    return RUN_COLUMNS if list(sensors) == ["pandar64"] else None
+
+
 class LabelPredictor:
     """Runs RangeNet on scans. Build with `from_checkpoint`; call `predict(scan)`.
 
@@ -101,7 +110,8 @@ class LabelPredictor:
     compiled : build the input and decode the logits with the numba kernels (curbnet.model.kernels);
         False: the NumPy / torch reference passes (equal labels; probabilities to float32 rounding)
     columns : columns per ring the network runs on at most (wider scans are resampled to it, see
-        the module docstring); None: every scan's own
+        the module docstring); None: every scan's own. `from_checkpoint` takes the pitch the
+        checkpoint trained on (`trained_columns`)
     """
 
     def __init__(self, model: torch.nn.Module, stats: NormStats, info: dict | None = None,
@@ -164,6 +174,7 @@ class LabelPredictor:
         model, stats, blob = load_checkpoint(path)
         info = {k: blob.get(k) for k in ("code_version", "model", "metrics", "train_config", "calibration")}
         kwargs.setdefault("calibration", curb_calibration(blob, str(path)))
+        kwargs.setdefault("columns", trained_columns(blob.get("train_config")))
         if "onnx_model" not in kwargs and onnx_path(path).is_file():
             kwargs["onnx_model"] = onnx_path(path)
         return cls(model, stats, info, **kwargs)
@@ -259,7 +270,7 @@ class LabelPredictor:
         curb = np.zeros((h, w), np.float32)                             # (H, W) calibrated probability
         confidence = np.zeros((h, w), np.float32)                       # (H, W) probability of the label
         a, b = np.float32(self.calibration[0]), np.float32(self.calibration[1])
-        cells = hwk.numpy()                                             # (H - r0, W, K + 1) logits
+        cells = hwk.numpy()                                             # (H - r0, W', K + 1) logits
         # The rows in two halves, the second on the stages' thread (each cell on its own: same bits).
         in_halves(pool, r0, h, decode, cells, back, scan.valid, want, r0, a, b, labels, curb, confidence)
         return Prediction(labels, curb, confidence)

@@ -429,6 +429,14 @@ def test_column_maps_nearest_and_round_trip(width, run):
     assert ((centre >= back) & (centre < back + 1)).all()
 
 
+def test_trained_columns_follow_the_training_sensors():
+    from curbnet.model.predict import RUN_COLUMNS, trained_columns
+    assert trained_columns(None) == RUN_COLUMNS                            # checkpoints from before sim_sensors
+    assert trained_columns({"data": {"sim_ratio": 0.5}}) == RUN_COLUMNS
+    assert trained_columns({"data": {"sim_sensors": ["pandar64"]}}) == RUN_COLUMNS
+    assert trained_columns({"data": {"sim_sensors": ["pandar64", "hdl64"]}}) is None
+
+
 def test_predict_resamples_wider_scans_to_the_network_columns(tmp_path):
     """A scan wider than `columns` runs on `columns` network columns (the scan's columns at their
     centres) and every scan column takes its network column's output: the same as the reference
