@@ -152,6 +152,14 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     # the rest once the ring pass has measured the noise.
     ring_noise: Future = Future()                               # (h,) m, each ring's noise
     with_columns = cfg.across_rings and h >= 3
+    # Faces a ring runs along (each a line by itself: no agreement needed) go first on the second
+    # thread: the column search then still reaches its height limits no later than the rings' noise
+    # is ready (it waited ~1 ms for it on the SemanticKITTI frame with labels, where the face runs
+    # took the ring thread ~1 ms after the rings).
+    face_up = up if up is not None or face_raised is None else face_raised[rows].reshape(-1)   # (h*W,) bool
+    face_result = (beside(pool, face_runs, ring_p, ring_of, drivable[rows].reshape(-1)[idx],
+                          None if face_up is None else face_up[idx], cfg)
+                   if drivable is not None and cfg.face_runs else None)   # getter of (R, 2) entry ranges
     column_result = beside(pool, columns) if with_columns else None   # in line: called after the rings
     try:
         ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
@@ -164,10 +172,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     if not ring_noise.done():               # the ring search ended before measuring it
         ring_noise.set_result(ring.noise)
     parts = [(ring, idx, ring_of[ring.foot])]                   # (crossings, entry -> sub cell, line of each crossing)
-    # Faces a ring runs along (each a line by itself: no agreement needed), while the columns finish.
-    face_up = up if up is not None or face_raised is None else face_raised[rows].reshape(-1)   # (h*W,) bool
-    runs = (face_runs(ring_p, ring_of, drivable[rows].reshape(-1)[idx], None if face_up is None else face_up[idx], cfg)
-            if drivable is not None and cfg.face_runs else np.zeros((0, 2), np.int64))   # (R, 2) entry ranges
+    runs = face_result() if face_result is not None else np.zeros((0, 2), np.int64)   # (R, 2) entry ranges
     if column_result is not None:
         parts.append(column_result())
     # One list of crossings from rings and columns: positions, lines, cells.
