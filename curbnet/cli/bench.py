@@ -58,8 +58,14 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t_start
     med, p90 = median_ms(timings), percentile_ms(timings, 90)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-    backend = getattr(getattr(det, "predictor", None), "backend", "?")   # onnxruntime, or torch
-    cnn = f", CNN on {threads} thread{'s' if threads > 1 else ''} ({backend})" if args.labels == "model" else ""
+    predictor = getattr(det, "predictor", None)
+    backend = getattr(predictor, "backend", "?")                          # onnxruntime, or torch
+    cnn = f", CNN on {threads} thread{'s' if threads > 1 else ''} ({backend}" if args.labels == "model" else ""
+    if cnn and scans:
+        width = scans[0].shape[1]
+        take = predictor.column_map(width)[0] if hasattr(predictor, "column_map") else None
+        # A scan wider than the network's training pitch runs resampled (model.predict.column_maps).
+        cnn += f", on {take.size} of {width} columns)" if take is not None else ")"
     print(f"curbnet bench: {n} frames of {args.data}, labels {args.labels}{cnn}")
     print(f"  {'stage':14s} {'median':>8s}    {'p90':>8s}")
     for k, v in med.items():

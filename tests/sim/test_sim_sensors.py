@@ -66,3 +66,16 @@ def test_cli_writes_a_semantickitti_folder(tmp_path):
     from curbnet.sim import read_truth
     t = read_truth(out, "000001", scan)
     assert t.curb.shape == scan.shape and t.curb.sum() > 100
+
+
+def test_bench_says_the_network_runs_on_fewer_columns_than_an_hdl64_scan(tmp_path, capsys):
+    """An HDL-64E scan (2240 columns) runs the shipped network at its training pitch (1856), and
+    `curbnet bench` says so; a Pandar64 scan runs on its own columns."""
+    out = tmp_path / "k"
+    assert main(["simulate", str(out), "--sensor", "hdl64", "--format", "kitti", "--frames", "1", "--seed", "3"]) == 0
+    capsys.readouterr()
+    assert main(["bench", str(out), "--labels", "model", "--frames", "1", "--warmup", "0", "--threads", "1"]) == 0
+    assert "on 1856 of 2240 columns)" in capsys.readouterr().out
+    from curbnet.model.predict import LabelPredictor
+    pred = LabelPredictor.from_checkpoint()
+    assert pred.column_map(2240)[0].size == 1856 and pred.column_map(1856)[0] is None
