@@ -1,13 +1,15 @@
-"""Helpers the tests import (not fixtures): data location, random scans, free ports.
+"""Helpers the tests import (not fixtures): data location, random scans, free ports, scripts.
 
 They live here, not in a conftest.py, so `from helpers import ...` names one module whichever
 test folders pytest collects first (several folders have a conftest.py of their own).
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 import socket
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -15,6 +17,14 @@ from curbnet import pandar64
 from curbnet.scan import Scan
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def load_script(relative: str, name: str) -> ModuleType:
+    """A repository script that is no package module (tools/*.py, train.py), loaded by its path."""
+    spec = importlib.util.spec_from_file_location(name, REPO / relative)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def data_root() -> Path:

@@ -2,20 +2,13 @@
 outside the checkouts (inside one, `python -m` takes the working directory first)."""
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-TOOL = ROOT / "tools" / "ab_bench.py"
+from helpers import REPO as ROOT, load_script
 
 
 def load_tool():
-    spec = importlib.util.spec_from_file_location("ab_bench", TOOL)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("tools/ab_bench.py", "ab_bench")
 
 
 def test_parse_bench_reads_the_stage_medians():

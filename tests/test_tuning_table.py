@@ -1,19 +1,13 @@
 """tools/tuning_table.py: its config overrides, and one street scored as the detector scores it."""
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-TOOL = Path(__file__).resolve().parents[1] / "tools" / "tuning_table.py"
+from helpers import load_script
 
 
 def load_tool():
-    spec = importlib.util.spec_from_file_location("tuning_table", TOOL)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("tools/tuning_table.py", "tuning_table")
 
 
 def test_overrides_reach_the_config_and_bad_ones_stop_it():

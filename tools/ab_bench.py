@@ -15,6 +15,7 @@ checks which `curbnet` it imported. Prints every round's medians and, per arm, t
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import subprocess
 import sys
@@ -45,7 +46,6 @@ def imported_from(tree: Path, cwd: Path) -> Path:
 
 
 def _env(tree: Path) -> dict[str, str]:
-    import os
     env = dict(os.environ)
     env["PYTHONPATH"] = str(tree)
     return env

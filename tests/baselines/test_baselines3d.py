@@ -145,15 +145,11 @@ def test_detector_interface(kind, tmp_path):
 
 
 def test_configs_load_and_train_py_dispatches_by_model_kind():
-    import importlib.util
-    from pathlib import Path
+    from helpers import REPO as repo, load_script
 
     from curbnet import config
     from curbnet.model3d.training import Train3DConfig
-    repo = Path(__file__).resolve().parents[2]
-    spec = importlib.util.spec_from_file_location("train_script", repo / "train.py")
-    train_script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(train_script)
+    train_script = load_script("train.py", "train_script")
     for kind in ("unet3d", "cylinder3d"):
         cfg = config.load(Train3DConfig, repo / "configs" / f"{kind}.yaml")
         assert cfg.model.kind == kind and cfg.export == f"curbnet/weights/{kind}.pt"
