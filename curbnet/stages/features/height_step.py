@@ -304,12 +304,23 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         # road_line.step_limit (times scale) where sides_cover, levels_off and the class shares
         # pass (the raised side mostly sidewalk / ground, the road side mostly road), in one
         # compiled pass (kernels.step_limit_rows).
-        return step_limit_rows(c, at(c), p[:, 0], p[:, 1], u, noise, np.zeros(0) if scale is None else scale,
-                               win, se, road_after, grade, step, edges.ramp, edges.q, csum, float(cfg.height_min),
-                               float(cfg.step_t), float(cfg.height_min_per_m), float(cfg.height_min_from),
-                               float(cfg.side_cover), float(cfg.side_near), float(cfg.side_far),
-                               float(cfg.level_ratio), int(cfg.min_side_points), bool(cfg.level_needs_outer),
-                               share, road_both, rise_ratio, float(cfg.road_slope_max))
+        out = np.full(c.size, np.inf)
+        ask = np.ones(c.size, dtype=bool)
+        if scale is not None:
+            # Every limit is at least height_min * scale of its entry (max(height_min, .) plus a
+            # range term >= 0, times scale > 0; rounding is monotone), so a step below that fails
+            # whatever the rest: `floor` is the smallest scale's, and where one cell is sure (a
+            # 2.5 cm floor) twice as many steps reached it (SemanticKITTI frame, hybrid: rings
+            # 9332 against 5043 at 5 cm).
+            ask = delta[c] >= cfg.height_min * scale[c]
+        out[ask] = step_limit_rows(c[ask], at(c[ask]), p[:, 0], p[:, 1], u, noise,
+                                   np.zeros(0) if scale is None else scale,
+                                   win, se, road_after, grade, step, edges.ramp, edges.q, csum, float(cfg.height_min),
+                                   float(cfg.step_t), float(cfg.height_min_per_m), float(cfg.height_min_from),
+                                   float(cfg.side_cover), float(cfg.side_near), float(cfg.side_far),
+                                   float(cfg.level_ratio), int(cfg.min_side_points), bool(cfg.level_needs_outer),
+                                   share, road_both, rise_ratio, float(cfg.road_slope_max))
+        return out
     # One peak per crossing: a step is the largest passing one within +-side_far (a gutter seen
     # from the crown side 1-2 m before the face is the same curb).
     peak = _peaks(delta, limit, (lambda e: w.b0[at(e)], lambda e: w.a1[at(e)]), floor, cfg)   # (P,) entries
