@@ -112,6 +112,7 @@ features:  # FeatureConfig (curbnet.stages.features.config)
   face_tol_m: 0.02  # m, RMS distance of a run's XY points from their line (a priori: the range noise; 002 frames 00-44 hold no face run, so no face limit was chosen on data)
   face_min_m: 0.5  # m, a face run is at least this long (arc)
   face_max_m: 8.0  # m, a face run ends after this much arc
+  face_seed_shift: false  # a face run may start at one drivable entry across the ring's jump inward onto the face (the face's first entry called drivable: 002 frame 48, validation, with a retrained network)
   face_fit: false  # face runs feed the fits too (off: issue 4's curve level fell to 96.8 % of fits within 0.15 m, parked-cars seed 2 0.94 -> 0.68)
   score_gate: 0.0  # 1, with a curb score, cells below it are no candidates (0: no gate; the score is evidence, not a gate)
   score_min: 0.5  # 1, from this calibrated curb probability...

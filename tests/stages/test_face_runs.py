@@ -133,3 +133,30 @@ def test_face_raised_finds_the_face_runs_only():
     # Classes given as `raised` take precedence: face_raised is then not read.
     both = curb_features(xyz, on, cfg, None, raised, drivable, face_raised=np.zeros_like(on))
     assert np.array_equal(both.curb, curb_features(xyz, on, cfg, None, raised, drivable).curb)
+
+
+def test_a_face_whose_first_entry_is_called_drivable_starts_a_run_with_face_seed_shift():
+    # 0.3 m of the ring hidden before each end of the face: the ring jumps from the road onto it.
+    # When the face's first entries are called drivable (a network unsure at its foot), the road
+    # before each is one entry only: no run, unless the seed may move across the jump onto the
+    # face (002 frame 48, validation).
+    p, face = ring()
+    ends = np.flatnonzero(face)[[0, -1]]
+    keep = np.ones(p.shape[0], dtype=bool)
+    keep[ends[0] - 20:ends[0]] = False                     # 20 entries (~0.3 m) hidden at each end
+    keep[ends[1] + 1:ends[1] + 21] = False
+    p, face = p[keep], face[keep]
+    ends = np.flatnonzero(face)[[0, -1]]
+    cfg = FeatureConfig()
+    for a, b in ((ends[0], ends[0] - 1), (ends[1], ends[1] + 1)):
+        assert cfg.face_step_m < np.hypot(*(p[a, :2] - p[b, :2])) <= cfg.face_gap_m
+    assert face_runs(p, ~face, face, cfg).shape[0] == 1    # the face's ends off the road: found
+    road = ~face
+    road[ends] = True                                      # ...called drivable: one road entry each
+    assert face_runs(p, road, face, cfg).shape[0] == 0
+    runs = face_runs(p, road, face, FeatureConfig(face_seed_shift=True))
+    assert runs.shape[0] == 1 and runs[0, 0] >= ends[0] and runs[0, 1] <= ends[1] + 1
+    assert runs[0, 1] - runs[0, 0] >= 0.8 * face.sum()
+    # Two drivable entries on the face (no jump between them and the face): no seed moves.
+    road[ends + [1, -1]] = True
+    assert face_runs(p, road, face, FeatureConfig(face_seed_shift=True)).shape[0] == 0

@@ -81,6 +81,8 @@ class FeatureConfig:
     face_tol_m: float = 0.02         # m, RMS distance of a run's XY points from their line (a priori: range noise)
     face_min_m: float = 0.5          # m, a face run is at least this long (arc)
     face_max_m: float = 8.0          # m, a face run ends after this much arc
+    face_seed_shift: bool = False    # a face run may start at a drivable entry across the ring's jump onto the face
+                                     # (its first entry called drivable; face_runs.py)
     face_fit: bool = False           # face runs feed the fits too (off: issue 4's curve level fell to 96.8 % of fits
                                      # within 0.15 m, parked-cars seed 2 0.94 -> 0.68; a run beside the ego makes a
                                      # fit claim 20 m ahead from 1.5 m of support)

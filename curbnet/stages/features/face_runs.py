@@ -82,11 +82,12 @@ def _road_range(p: np.ndarray, line: np.ndarray, road: np.ndarray, k: int, d: in
 @njit(cache=True, nogil=True)
 def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: np.ndarray, smax: float, gap: float,
                     ref_m: float, lead_m: float, h_on: float, h_min: float, h_max: float, tol: float, len_min: float,
-                    max_len: float, share_min: float):
+                    max_len: float, share_min: float, seed_shift: bool = False):
     """Face runs along rings (see the module docstring).
 
     p (3, M) float64 m, x / y / z rows of the on-road entries ring by ring in azimuth order, sensor
-    frame; line (M,) int64 the ring of each; road, raised (M,) bool. Returns (R, 2) int64
+    frame; line (M,) int64 the ring of each; road, raised (M,) bool; seed_shift: a face whose first
+    entry is drivable still starts a run (features.face_seed_shift). Returns (R, 2) int64
     [start, stop) entry ranges of the runs, each once, in the order found. Past one scan of the
     road flags, the work is done at the road's class edges only (no geometry for the other entries).
     """
@@ -101,6 +102,15 @@ def face_run_kernel(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: n
         d = 1 if road[k - 1] else -1
         first = k if d == 1 else k - 1                                  # first entry off the road
         r_ref = _road_range(p, line, road, first - d, d, smax, ref_m, buf)
+        if not np.isfinite(r_ref) and seed_shift:
+            # The face's first entry called drivable itself (a network unsure at the face's foot, or
+            # the ground model's road reaching onto it): one drivable entry on the face's side of
+            # the ring's jump inward (more than face_step_m, at most face_gap_m), road behind it.
+            # The run then starts at that entry (002 frame 48, validation, a retrained network).
+            j_face, j_road = first - d, first - 2 * d
+            if 0 <= j_road < m and road[j_road] and smax < _step(p, line, max(j_face, j_road)) <= gap:
+                first = j_face
+                r_ref = _road_range(p, line, road, j_road, d, smax, ref_m, buf)
         if not np.isfinite(r_ref):
             continue
         a = -1
@@ -190,4 +200,5 @@ def face_runs(p: np.ndarray, line: np.ndarray, road: np.ndarray, raised: np.ndar
     return face_run_kernel(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(line, dtype=np.int64),
                            np.ascontiguousarray(road, dtype=bool), np.ascontiguousarray(raised, dtype=bool),
                            cfg.face_step_m, cfg.face_gap_m, cfg.face_ref_m, cfg.face_lead_m, cfg.face_on_m, cfg.height_min,
-                           cfg.height_max, cfg.face_tol_m, cfg.face_min_m, cfg.face_max_m, cfg.raised_share)
+                           cfg.height_max, cfg.face_tol_m, cfg.face_min_m, cfg.face_max_m, cfg.raised_share,
+                           bool(cfg.face_seed_shift))
