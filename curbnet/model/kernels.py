@@ -9,7 +9,8 @@ Labels are identical; inputs, curb probabilities and confidences agree to float3
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core.extending import intrinsic
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -66,6 +67,37 @@ def build_input(xyz, valid, height, ground, weak, intensity, first_row, inv_unit
             o[5] = np.float32(1.0) * scale[5] + shift[5]
 
 
+@intrinsic
+def _int_bits_as_float32(typingctx, v):
+    """The float32 whose IEEE bits are those of the int32 v (a bit cast: no conversion)."""
+    sig = types.float32(types.int32)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.float32))
+    return sig, codegen
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def exp_nonpositive(x):
+    """e^x of a float32 x <= 0 (Cephes' expf; below -87 taken as -87, e^-87 ~ 1.6e-38).
+
+    Plain arithmetic and a bit cast, so a loop of it vectorizes (numba's np.exp calls libm's scalar
+    expf: this CPU has no SVML for it). Within 1.4 ulp of e^x (libm's expf: 1.0); on 1.1 M values
+    0.67 against 3.1 ms. Used for the softmax denominator only, whose terms e^(z - max z) are <= 1.
+    """
+    x = max(x, np.float32(-87.0))
+    n = np.float32(np.floor(x * np.float32(1.44269504088896341) + np.float32(0.5)))   # round(x / ln 2)
+    r = x - n * np.float32(0.693359375) - n * np.float32(-2.12194440e-4)   # x - n ln 2, |r| <= ln 2 / 2
+    y = np.float32(1.9875691500e-4)
+    y = y * r + np.float32(1.3981999507e-3)
+    y = y * r + np.float32(8.3334519073e-3)
+    y = y * r + np.float32(4.1665795894e-2)
+    y = y * r + np.float32(1.6666665459e-1)
+    y = y * r + np.float32(5.0000001201e-1)
+    y = y * (r * r) + r + np.float32(1.0)                                  # e^r
+    return y * _int_bits_as_float32((np.int32(n) + np.int32(127)) << np.int32(23))   # times 2^n
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def decode(hwk, src, valid, want, first_row, a, b, labels, curb, confidence, row_start, row_end):
     """Class ids, calibrated curb probability and class confidence of rows row_start .. row_end - 1
@@ -81,12 +113,21 @@ def decode(hwk, src, valid, want, first_row, a, b, labels, curb, confidence, row
     labels : (H, W) uint8 out, argmax + 1 (the first of equal maxima, as torch), 0 where invalid
     curb : (H, W) float32 out, 0 where invalid; confidence : (H, W) float32 out, the softmax
         probability of the label, 0 where not computed. Rows above first_row are left as they are.
+
+    The confidence is 1 / sum_q e^(z_q - max z), summed in class order; its K exponentials of a row's
+    wanted cells are taken in one flat pass (`exp_nonpositive`, which vectorizes: on the SemanticKITTI
+    frame's 84k ground cells the whole decode took 5.7 ms on one thread with libm's expf, 4.1 of
+    them in those exponentials).
     """
     w, k1 = src.shape[0], hwk.shape[2]
     k = k1 - 1
     one = np.float32(1.0)
+    d = np.empty((k, w), np.float32)          # a row's z_q - max z, then e^ of it: class-major, wanted cells
+    s = np.empty(w, np.float32)               # their sums
+    at = np.empty(w, np.int64)                # their columns
     for r in range(row_start, row_end):
         i = r - first_row
+        n = 0
         for j in range(w):
             if not valid[r, j]:
                 labels[r, j] = 0
@@ -102,11 +143,20 @@ def decode(hwk, src, valid, want, first_row, a, b, labels, curb, confidence, row
                     best = q
             labels[r, j] = best + 1
             curb[r, j] = one / (one + np.exp(-(z[k] * a + b)))
+            confidence[r, j] = 0
             if want[r, j]:
-                s = np.float32(0.0)
                 for q in range(k):
-                    s += np.exp(z[q] - m)
-                confidence[r, j] = one / s
-            else:
-                confidence[r, j] = 0
-
+                    d[q, n] = z[q] - m
+                at[n] = j
+                n += 1
+        # Class-major, so each pass runs along the cells (the sums in class order, cell by cell).
+        for q in range(k):
+            for c in range(n):
+                d[q, c] = exp_nonpositive(d[q, c])
+        for c in range(n):
+            s[c] = 0
+        for q in range(k):
+            for c in range(n):
+                s[c] += d[q, c]
+        for c in range(n):
+            confidence[r, at[c]] = one / s[c]
