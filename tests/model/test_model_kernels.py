@@ -65,3 +65,26 @@ def test_build_input_in_two_halves_on_a_second_thread_is_bit_equal():
             out = torch.full((scan.shape[0] - r0, scan.shape[1], len(CHANNELS)), float("nan"))
             two = scan_to_tensor(scan, stats, r0, out, pool=pool)
             assert torch.equal(one, two)                               # every row written, to the bit
+
+
+def test_the_vectorizable_exp_is_within_two_float32_steps_of_e_to_the_x():
+    from numba import njit
+    from curbnet.model.kernels import exp_nonpositive
+
+    @njit
+    def many(x):
+        out = np.empty_like(x)
+        for i in range(x.size):
+            out[i] = exp_nonpositive(x[i])
+        return out
+
+    x = np.concatenate([-np.abs(np.random.default_rng(0).normal(0, 8, 200_000)),
+                        np.linspace(-87.0, 0.0, 10_001)]).astype(np.float32)
+    got = many(x).astype(np.float64)
+    ref = np.exp(x.astype(np.float64))
+    step = np.spacing(ref.astype(np.float32)).astype(np.float64)        # one float32 step at e^x
+    assert np.all(np.abs(got - ref) <= 2 * step)
+    assert many(np.array([0.0], np.float32))[0] == 1.0
+    # Below -87 the value is e^-87's (~1.6e-38), far under a softmax term that matters.
+    low = many(np.array([-87.0, -100.0, -1e30], np.float32))
+    assert np.all(low == low[0]) and 0 < low[0] < 2e-38
