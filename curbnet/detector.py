@@ -28,7 +28,7 @@ from .stages.roi import (RoadSplit, RoiConfig, SplitConfig, cell_points, class_m
                          split_from_labels)
 from .stages.segments import SegmentConfig, curb_segments, on_fit
 from .scan import Scan
-from .worker import beside, second_thread
+from .worker import beside, deferred, second_thread
 from .stages.tracking import CurbTracker, TrackConfig, confidence
 
 log = logging.getLogger(__name__)
@@ -60,8 +60,9 @@ class DetectorConfig:
     memory_m: float = 0.075        # m, the curb points found in the last this many frames (moved by the ego
     memory_dz: float = 0.3         # m, motion) are curb too (stages.memory; 0: off; the fits never see them;
                                    # 5 / 0.075 chosen on 002 00-44 and the simulated tuning seeds)
-    threads: int = 2               # 2: the column search runs beside the ring search, the memory's search
-                                   # beside the fits (curbnet.worker; the same outputs, bit for bit); 1: in line
+    threads: int = 2               # 2: the column search runs beside the ring search, the road angles beside
+                                   # the features' last steps, the memory's search beside the fits
+                                   # (curbnet.worker; the same outputs, bit for bit); 1: in line
 
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
@@ -225,11 +226,10 @@ class CurbDetector:
 
         if not off_road.any():
             log.info("%s: no off-road points: road angles default to 0/180 deg", scan.name)
-        # Off-road cells at least min_height high block the beams (tested inside the beam pass).
-        angles = road_angles(scan.xyz, off_road, cfg.road_angles, drivable, cfg.road_angles.min_height)   # (K,) deg
-        n_ahead, n_behind = count_ahead_behind(angles)
-        forward, rear = forward_rear(angles)
-        lap("road_angles")
+        # Off-road cells at least min_height high block the beams (tested inside the beam pass). They
+        # need only the split: the second thread takes them once the features' column search is done.
+        angles_job, angles_of = deferred(road_angles, scan.xyz, off_road, cfg.road_angles, drivable,
+                                         cfg.road_angles.min_height)
 
         # (H, W) bool, a curb's possible raised side: the classes' Sidewalk / Ground. Without labels
         # the class-agreement test is off (None): the ground model's road ends at the first step,
@@ -245,11 +245,16 @@ class CurbDetector:
         if face_raised is not None and np.shape(face_raised) != scan.shape:
             raise CurbnetInputError(scan.source or scan.name or None, f"face_raised {np.shape(face_raised)} does not match the scan {scan.shape}")
         face_up = None if from_labels or face_raised is None else np.asarray(face_raised, bool)   # read on on-road cells only
-        feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure, pool, face_up)
+        feat = curb_features(scan.xyz, on_road, feat_cfg, curb_score, raised, drivable, sure, pool, face_up,
+                             angles_job)
         curb, foot = feat.curb, feat.foot                                  # (H, W) bool each
         if not curb.any():
             log.info("%s: no curb candidates", scan.name)
         lap("features")
+        angles = angles_of.result()                                        # (K,) deg, road directions
+        n_ahead, n_behind = count_ahead_behind(angles)
+        forward, rear = forward_rear(angles)
+        lap("road_angles")              # what is left of them after the features (beside their last steps)
 
         self._move_queue(scan, cell_points(scan.xyz, off_road))                        # (n_off, 3) m, sensor frame
         lap("registration")

@@ -2,7 +2,8 @@
 
 The geometric stages are compiled kernels (numba, `nogil=True`) joined by short NumPy steps; on
 two cores the column search runs beside the ring search (`stages.features.curb_features`) and
-the curb memory's search beside the fits (`detector.CurbDetector`); the network's input build and
+the curb memory's search beside the fits, the road angles beside the features' last steps
+(`detector.CurbDetector`); the network's input build and
 its decode each run in two halves of the rows (`in_halves`: `model.inputs.scan_to_tensor`,
 `model.predict.LabelPredictor`). Outputs are the same, bit for bit, as in line (each computation is
 the same; only when it runs changes).
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import Executor, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from typing import Callable, TypeVar
 
 T = TypeVar("T")
@@ -48,3 +49,17 @@ def in_halves(pool: Executor | None, start: int, stop: int, fn: Callable[..., ob
     rest = beside(pool, fn, *args, mid, stop)
     fn(*args, start, mid)
     rest()
+
+
+def deferred(fn: Callable[..., T], *args) -> tuple[Callable[[], None], Future]:
+    """A job that runs fn(*args) into a Future, and the Future: for a callee to start on its own
+    pool when it has a worker free (`stages.features.curb_features(then=)`). An exception goes
+    into the Future too, so whoever waits on it sees it."""
+    fut: Future = Future()
+
+    def job() -> None:
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as err:  # noqa: BLE001, handed to the waiter
+            fut.set_exception(err)
+    return job, fut

@@ -112,3 +112,31 @@ def test_in_halves_covers_the_range_once_in_line_or_on_the_pool():
             out = np.zeros(10)
             in_halves(pool, start, stop, fill, out, 1.0)
             assert out.tolist() == [1.0 if start <= i < stop else 0.0 for i in range(10)]
+
+
+def test_a_deferred_job_hands_its_result_or_its_error_to_the_waiter():
+    job, fut = worker.deferred(lambda a, b: a + b, 2, 3)
+    assert not fut.done()
+    job()
+    assert fut.result() == 5
+    job, fut = worker.deferred(lambda: 1 / 0)
+    job()                                                  # the job itself does not raise...
+    with pytest.raises(ZeroDivisionError):
+        fut.result()                                       # ...its waiter does
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_feature_stage_runs_its_then_job_once_on_the_worker_or_in_line(threads):
+    import threading
+    scan = next(iter(sim.simulate("straight", 1, 3)))[0]
+    on_road = np.isin(scan.labels, ON_ROAD_IDS) & scan.valid
+    where = []
+    job, fut = worker.deferred(lambda: where.append(threading.current_thread().name) or 7)
+    pool = worker.second_thread() if threads == 2 else None
+    curb_features(scan.xyz, on_road, FeatureConfig(), pool=pool, then=job)
+    assert fut.result(timeout=10) == 7 and len(where) == 1
+    assert where[0].startswith(worker.NAME) == (threads == 2)
+    # A scan with no on-road line still runs it (the early return).
+    job, fut = worker.deferred(lambda: 8)
+    curb_features(scan.xyz, np.zeros_like(on_road), FeatureConfig(), pool=pool, then=job)
+    assert fut.result(timeout=10) == 8

@@ -94,7 +94,7 @@ def circular_median_numpy(x: np.ndarray, size: int) -> np.ndarray:
     return np.partition(windows, half, axis=1)[:, half]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _circular_median(x: np.ndarray, size: int) -> np.ndarray:
     """Each wrapped window sorted (np.sort: NaN last, as np.partition), its element of rank size // 2."""
     n = x.shape[0]
@@ -108,7 +108,7 @@ def _circular_median(x: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def column_extremes(xyz: np.ndarray, blocking: np.ndarray, drivable: np.ndarray, min_z: np.float32 = np.float32(0.0),
                     use_min_z: bool = False):
     """Per column, the nearest blocking and the farthest drivable cell, in one pass over the image.
@@ -150,7 +150,7 @@ def _into_sectors(out, xyz, row, r2, nearest, cfg, n_sec) -> None:
     reduce_at(out, sector, np.minimum(rc, cfg.beam_range), nearest)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def column_points(xyz: np.ndarray, row: np.ndarray, r2: np.ndarray):
     """The n columns with an extreme (r2 finite), in column order: its horizontal range sqrt(r2)
     (n,) float64 m and its cell's point (n, 3) float32 m (as xyz[row[ok], cols[ok]])."""
@@ -168,7 +168,7 @@ def column_points(xyz: np.ndarray, row: np.ndarray, r2: np.ndarray):
     return rc, p
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def reduce_at(out: np.ndarray, idx: np.ndarray, v: np.ndarray, smallest: bool) -> None:
     """np.minimum.at(out, idx, v) (smallest) or np.maximum.at, in place; v finite."""
     for k in range(idx.shape[0]):
@@ -218,7 +218,7 @@ def toe_peaks(x: np.ndarray, height: float, prominence: float, width: float,
                       float(rel_height))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _toe_peaks(x, height, prominence, width, rel_height):
     n = x.shape[0]
     peaks = np.zeros(n, dtype=np.int64)

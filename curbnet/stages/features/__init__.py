@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from concurrent.futures import Executor, Future
 from dataclasses import replace
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -73,7 +73,8 @@ def road_beyond(drivable: np.ndarray) -> np.ndarray:
 def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                   score: np.ndarray | None = None, raised: np.ndarray | None = None,
                   drivable: np.ndarray | None = None, road: np.ndarray | None = None,
-                  pool: Executor | None = None, face_raised: np.ndarray | None = None) -> CurbFeatures:
+                  pool: Executor | None = None, face_raised: np.ndarray | None = None,
+                  then: Callable[[], None] | None = None) -> CurbFeatures:
     """Curb candidate cells, their feet (the curb's bottom edge, the points the fits use) and crossings.
 
     Parameters
@@ -95,6 +96,10 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     face_raised : optional (H, W) bool, without `raised`: cells a network calls a curb's raised side,
         read by the face runs only (the crossings keep their geometric tests, so a network unsure on
         a scan unlike its training data removes none of them); ignored when `raised` is given
+    then : optional job (`curbnet.worker.deferred`) for the second thread once the column search is
+        done: while this thread checks the crossings' agreement and spreads them, the worker is
+        free (the detector's road angles, which need only the split). Without a pool it runs in
+        line before this returns.
 
     Returns
     -------
@@ -109,6 +114,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     sub_xyz = np.ascontiguousarray(xyz[rows])                   # (h, W, 3) m, sensor frame
     idx, ring_of, ring_col, ring_p = line_entries(sub, sub_xyz, True)   # (M,) cells, rows, columns; (3, M) m
     if idx.size < 3:
+        if then is not None:
+            then()
         z2, zi = np.zeros((0, 2)), np.zeros(0, np.int64)
         return CurbFeatures(np.zeros((h_all, w), bool), np.zeros((h_all, w), bool), np.zeros((h_all, w), bool),
                             z2, np.zeros(0, bool), zi, zi)
@@ -161,6 +168,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
                           None if face_up is None else face_up[idx], cfg)
                    if drivable is not None and cfg.face_runs else None)   # getter of (R, 2) entry ranges
     column_result = beside(pool, columns) if with_columns else None   # in line: called after the rings
+    if then is not None and pool is not None:
+        pool.submit(then)                   # after the columns: the worker's free time at the end
     try:
         ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
                                None if scale is None else scale[idx], None, None if up is None else up[idx],
@@ -229,4 +238,6 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     out[rows], foot[rows], foot_ring[rows] = img.reshape(h, w), low.reshape(h, w), low_ring.reshape(h, w)
     # Kept crossings renumbered 0..P'-1; cells as flat (H*W) cells of the whole scan.
     new = np.cumsum(keep) - 1
+    if then is not None and pool is None:
+        then()
     return CurbFeatures(out, foot, foot_ring, xy[keep], rising[keep], cells[ok] + r0 * w, new[of[ok]])
