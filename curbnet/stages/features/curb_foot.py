@@ -108,7 +108,7 @@ def foot_points(p: np.ndarray, u: np.ndarray, line: np.ndarray, foot: np.ndarray
 
 
 def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet: np.ndarray,
-                 cfg: FeatureConfig) -> np.ndarray:
+                 cfg: FeatureConfig, feet_cells: np.ndarray | None = None) -> np.ndarray:
     """(h, W) bool, the marked cells and the on-road cells within spread_m (XY) and spread_dz
     (height) of a foot (or lower-face) cell.
 
@@ -122,15 +122,18 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     ----------
     xyz : (h, W, 3) float32 metres, sensor frame; on_road, marked, feet : (h, W) bool (feet within
         marked within on_road)
+    feet_cells : optional (F,) int64, the flat cells of `feet`, ascending and unique, where the caller
+        has them (np.nonzero over the KITTI frame's 143k cells took 0.3 ms)
 
     Returns
     -------
     (h, W) bool, marked or within reach of a foot (on-road cells only)
     """
-    if cfg.spread_m <= 0 or not feet.any():
+    if cfg.spread_m <= 0 or (feet_cells.size == 0 if feet_cells is not None else not feet.any()):
         return marked
     h, w = feet.shape
-    fr, fc = np.nonzero(feet)                                   # (F,) rows, columns of the feet (few)
+    # (F,) rows, columns of the feet (few), in row-major order
+    fr, fc = np.nonzero(feet) if feet_cells is None else np.divmod(feet_cells, w)
     # (C,) flat cells within the search, ascending: on-road, not yet marked (spread_candidates_numpy).
     cand = spread_candidates(fr, fc, np.ascontiguousarray(on_road), np.ascontiguousarray(marked), SPREAD_ROWS,
                              SPREAD_COLS)
