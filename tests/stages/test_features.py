@@ -364,8 +364,8 @@ def test_spread_cells_marks_on_road_cells_near_marked_ones_only():
     feet[[0, 2, 2, 4], [5, 0, 100, 150]] = True
     cells = np.flatnonzero(feet)
     cfg = FeatureConfig(spread_m=0.16)
-    assert (spread_cells(xyz, on, feet, feet, cfg, cells) == spread_cells(xyz, on, feet, feet, cfg)).all()
-    assert (spread_cells(xyz, on, m0, np.zeros_like(m0), cfg, np.zeros(0, np.int64)) == m0).all()
+    assert (spread_cells(xyz, on, feet, None, cfg, cells) == spread_cells(xyz, on, feet, feet, cfg)).all()
+    assert (spread_cells(xyz, on, m0, None, cfg, np.zeros(0, np.int64)) == m0).all()
 
 
 def test_line_noise_kernel_matches_numpy():

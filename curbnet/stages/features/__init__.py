@@ -230,10 +230,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     low[cells[ok & fit]] = True
     # The strip along the feet, and along the faces a ring ran along (a curb's lower face, as the
     # crossings' lower-face cells in `low`), which stay out of the fits' inputs.
-    seeds = low.copy()
-    seeds[face_cells] = True
-    seed_cells = np.unique(np.concatenate([cells[ok & fit], face_cells]))        # (F,) sub cells, ascending
-    img = spread_cells(sub_xyz, sub, img.reshape(h, w), seeds.reshape(h, w), cfg, seed_cells).reshape(-1)
+    seeds = np.unique(np.concatenate([cells[ok & fit], face_cells]))             # (F,) sub cells, ascending
+    img = spread_cells(sub_xyz, sub, img.reshape(h, w), None, cfg, seeds).reshape(-1)
     low_ring[cells[ok & fit & from_ring]] = True
     out, foot, foot_ring = (np.zeros((h_all, w), dtype=bool) for _ in range(3))
     out[rows], foot[rows], foot_ring[rows] = img.reshape(h, w), low.reshape(h, w), low_ring.reshape(h, w)

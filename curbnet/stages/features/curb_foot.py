@@ -107,7 +107,7 @@ def foot_points(p: np.ndarray, u: np.ndarray, line: np.ndarray, foot: np.ndarray
                               FOOT_NEIGHBOURS, bool(dense))
 
 
-def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet: np.ndarray,
+def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet: np.ndarray | None,
                  cfg: FeatureConfig, feet_cells: np.ndarray | None = None) -> np.ndarray:
     """(h, W) bool, the marked cells and the on-road cells within spread_m (XY) and spread_dz
     (height) of a foot (or lower-face) cell.
@@ -122,8 +122,9 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     ----------
     xyz : (h, W, 3) float32 metres, sensor frame; on_road, marked, feet : (h, W) bool (feet within
         marked within on_road)
-    feet_cells : optional (F,) int64, the flat cells of `feet`, ascending and unique, where the caller
-        has them (np.nonzero over the KITTI frame's 143k cells took 0.3 ms)
+    feet_cells : optional (F,) int64, the feet as flat cells, ascending and unique, in place of the
+        `feet` image (then None): the feature stage has them (np.nonzero over the KITTI frame's 143k
+        cells took 0.3 ms)
 
     Returns
     -------
@@ -131,7 +132,7 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     """
     if cfg.spread_m <= 0 or (feet_cells.size == 0 if feet_cells is not None else not feet.any()):
         return marked
-    h, w = feet.shape
+    h, w = marked.shape
     # (F,) rows, columns of the feet (few), in row-major order
     fr, fc = np.nonzero(feet) if feet_cells is None else np.divmod(feet_cells, w)
     # (C,) flat cells within the search, ascending: on-road, not yet marked (spread_candidates_numpy).

@@ -305,14 +305,11 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         # pass (the raised side mostly sidewalk / ground, the road side mostly road), in one
         # compiled pass (kernels.step_limit_rows).
         out = np.full(c.size, np.inf)
-        ask = np.ones(c.size, dtype=bool)
-        if scale is not None:
-            # Every limit is at least height_min * scale of its entry (max(height_min, .) plus a
-            # range term >= 0, times scale > 0; rounding is monotone), so a step below that fails
-            # whatever the rest: `floor` is the smallest scale's, and where one cell is sure (a
-            # 2.5 cm floor) twice as many steps reached it (SemanticKITTI frame, hybrid: rings
-            # 9332 against 5043 at 5 cm).
-            ask = delta[c] >= cfg.height_min * scale[c]
+        # Every limit is at least height_min * scale of its entry (max(height_min, .) plus a range
+        # term >= 0, times scale > 0; rounding is monotone), so a step below that fails whatever the
+        # rest: `floor` is the smallest scale's, and where one cell is sure (a 2.5 cm floor) twice
+        # as many steps reached it (SemanticKITTI frame, hybrid: rings 9332 against 5043 at 5 cm).
+        ask = slice(None) if scale is None else delta[c] >= cfg.height_min * scale[c]
         out[ask] = step_limit_rows(c[ask], at(c[ask]), p[:, 0], p[:, 1], u, noise,
                                    np.zeros(0) if scale is None else scale,
                                    win, se, road_after, grade, step, edges.ramp, edges.q, csum, float(cfg.height_min),
