@@ -55,6 +55,40 @@ def moved_curve(coef: np.ndarray, T: np.ndarray, gate_x: float) -> np.ndarray:
     return np.polyfit(moved[:, 0], moved[:, 1], 2)
 
 
+def moved_curves(coefs: np.ndarray, T: np.ndarray, gate_x: float) -> np.ndarray:
+    """(K, 3) `moved_curve` of K curves (K, 3) at once, to the bit (tests/stages/test_tracking.py).
+
+    The curve and its six central-difference neighbours move together every frame: one call of
+    np.polyfit each took 90 us (its checks, np.vander, the wrapper of np.linalg.lstsq), 1.3 ms a
+    frame for two tracked sides. Here the samples, the motion and polyfit's scaled design are
+    built for all K in one pass, with polyfit's own operations (x^2 as x * x, the column scale as
+    the root of the summed squares, rcond as len(x) * eps), and only np.linalg.lstsq runs per curve.
+    """
+    coefs = np.asarray(coefs, dtype=np.float64)
+    k = coefs.shape[0]
+    xs = np.linspace(-gate_x, 1.5 * gate_x, 9)                                   # (9,) m, previous frame
+    y = np.zeros((k, xs.size))
+    for j in range(coefs.shape[1]):                                               # np.polyval's Horner steps
+        y = y * xs + coefs[:, j:j + 1]
+    pts = np.zeros((k, xs.size, 3))                                               # (K, 9, 3) m, previous frame
+    pts[:, :, 0] = xs
+    pts[:, :, 1] = y
+    moved = pts @ T[:3, :3].T + T[:3, 3]                                          # (K, 9, 3) m, current frame
+    x = moved[:, :, 0] + 0.0
+    lhs = np.empty((k, xs.size, 3))                                               # np.vander(x, 3) per curve
+    lhs[:, :, 2] = 1
+    lhs[:, :, 1] = x
+    lhs[:, :, 0] = x * x
+    scale = np.sqrt((lhs * lhs).sum(axis=1))                                      # (K, 3) polyfit's column scale
+    lhs /= scale[:, None, :]
+    rcond = xs.size * np.finfo(np.float64).eps
+    out = np.empty((k, 3))
+    for i in range(k):
+        out[i] = np.linalg.lstsq(lhs[i], moved[i, :, 1], rcond)[0]
+    out /= scale
+    return out
+
+
 def lateral_std(coef_cov: np.ndarray, x: np.ndarray) -> np.ndarray:
     """(X,) m, the std of y = a x^2 + b x + c at x from the (3, 3) covariance of (a, b, c)."""
     v = np.stack([x * x, x, np.ones_like(x)], axis=1)                             # (X, 3)
@@ -113,14 +147,20 @@ class SideTrack:
         if self.kf is None:
             return
         coef = self.kf.x[:3, 0].copy()
-        new = moved_curve(coef, T, self.cfg.gate_x)
         # The covariance goes through the same map (its Jacobian, by central differences): a
-        # turn rotates the uncertainty of the slope into the offset ahead.
-        J = np.zeros((3, 3))
-        for k, h in enumerate((1e-5, 1e-4, 1e-3)):
+        # turn rotates the uncertainty of the slope into the offset ahead. The curve and its six
+        # neighbours coef +- h e_k move in one call.
+        steps = (1e-5, 1e-4, 1e-3)                                                # h per coefficient a, b, c
+        curves = [coef]                                                           # coef, then coef + d, coef - d per k
+        for k, h in enumerate(steps):
             d = np.zeros(3)
             d[k] = h
-            J[:, k] = (moved_curve(coef + d, T, self.cfg.gate_x) - moved_curve(coef - d, T, self.cfg.gate_x)) / (2 * h)
+            curves += [coef + d, coef - d]
+        moved = moved_curves(np.array(curves), T, self.cfg.gate_x)                # (7, 3)
+        new = moved[0]
+        J = np.zeros((3, 3))
+        for k, h in enumerate(steps):
+            J[:, k] = (moved[1 + 2 * k] - moved[2 + 2 * k]) / (2 * h)
         self.kf.x[:3, 0] = new
         G = np.eye(6)
         G[:3, :3] = J

@@ -83,6 +83,23 @@ def test_move_carries_the_covariance_a_turn_swings_slope_uncertainty_into_the_of
     assert np.allclose(t.covariance(), t.covariance().T)
 
 
+def test_moved_curves_is_moved_curve_to_the_bit():
+    # The batched move (what SideTrack.move runs) against np.polyfit per curve (the reference),
+    # over random curves, turns and drives, with the move's own central-difference neighbours.
+    from curbnet.stages.tracking import moved_curve, moved_curves
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        coef = np.array([rng.normal(0, 0.003), rng.normal(0, 0.1), rng.normal(0, 5)])
+        yaw = rng.normal(0, 0.05)
+        T = np.eye(4)
+        T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+        T[:3, 3] = rng.normal(0, 1, 3)
+        curves = [coef] + [coef + s * h * np.eye(3)[k] for k, h in enumerate((1e-5, 1e-4, 1e-3)) for s in (1, -1)]
+        want = np.array([moved_curve(c, T, 20.0) for c in curves])
+        assert np.array_equal(moved_curves(np.array(curves), T, 20.0), want)
+    assert moved_curves(np.zeros((0, 3)), np.eye(4), 20.0).shape == (0, 3)
+
+
 def test_confidence_from_the_covariance():
     from curbnet.stages.tracking import confidence
     xs = np.linspace(0, 20, 5)
