@@ -119,12 +119,16 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         z2, zi = np.zeros((0, 2)), np.zeros(0, np.int64)
         return CurbFeatures(np.zeros((h_all, w), bool), np.zeros((h_all, w), bool), np.zeros((h_all, w), bool),
                             z2, np.zeros(0, bool), zi, zi)
-    scale = None                                                # (h*W,) limit factor per cell
-    if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1):
-        # Only the lines' entries (on-road cells) are read: the other cells keep 1 (002: 14k of 87k cells).
-        on = sub.reshape(-1)                                    # (h*W,) bool
-        scale = np.ones(on.size)
-        scale[on] = limit_scale(np.asarray(score)[rows].reshape(-1)[on].astype(np.float64), cfg)
+    # The limit factor is read at the lines' entries only (on-road cells; 002: 14k of 87k cells),
+    # so each pass computes it (`limit_scale`) at its own: the same cells in another order, the
+    # same values. The column pass on the second thread then starts without waiting for the ring
+    # pass's (0.55 ms on the SemanticKITTI frame's 79k entries, in the hybrid).
+    flat_score = (np.asarray(score)[rows].reshape(-1)            # (h*W,) curb score of the road rows
+                  if score is not None and (cfg.limit_at_min != 1 or cfg.limit_at_confident != 1) else None)
+
+    def scale_at(cells: np.ndarray) -> np.ndarray | None:
+        """(n,) limit factor at the flat sub cells `cells` (None: no score)."""
+        return None if flat_score is None else limit_scale(flat_score[cells].astype(np.float64), cfg)
     up = None if raised is None else raised[rows].reshape(-1)    # (h*W,) bool
     rd = None                                                   # (h*W,) bool, the road for features.road_both
     if up is None and cfg.road_both > 0:
@@ -150,7 +154,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         col_cfg = cfg if up is not None or cfg.column_height_min <= 0 else replace(
             cfg, height_min=max(cfg.height_min, cfg.column_height_min))
         col = line_candidates(col_p.T, col_of, col_of, w, False, col_cfg,
-                              None if scale is None else scale[cell], lambda: ring_noise.result()[row_of],
+                              scale_at(cell), lambda: ring_noise.result()[row_of],
                               None if up is None else up[cell], None if rd is None else rd[cell])
         return col, cell, h + col_of[col.foot]
 
@@ -172,7 +176,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
         pool.submit(then)                   # after the columns: the worker's free time at the end
     try:
         ring = line_candidates(ring_p.T, ring_of, ring_col, w, True, cfg,
-                               None if scale is None else scale[idx], None, None if up is None else up[idx],
+                               scale_at(idx), None, None if up is None else up[idx],
                                None if rd is None else rd[idx], ring_noise.set_result)
     except BaseException as err:
         if not ring_noise.done():
