@@ -319,9 +319,10 @@ def test_cli_detect_and_bench_on_an_organized_folder(tmp_path, capsys):
     assert "none.pt" in capsys.readouterr().err and not (tmp_path / "o2").exists()
     assert cli.main(["bench", str(data), "--frames", "4", "--warmup", "1", "--labels", "model"]) == 0
     printed = capsys.readouterr().out
-    # The shipped export is paired with the shipped weights on any CPU (its digest is of the weights
-    # as trained), so the hybrid's CNN runs on ONNX Runtime, and bench says so.
-    assert "peak RSS" in printed and "(onnxruntime)" in printed
+    # The shipped exports are paired with the shipped weights on any CPU (their digest is of the
+    # weights as trained), so the hybrid's CNN runs on ONNX Runtime (int8 without AMX), and bench says so.
+    from curbnet.model.infer import bf16_is_fast
+    assert "peak RSS" in printed and ("(torch bf16)" if bf16_is_fast() else "(onnxruntime int8)") in printed
 
 
 def test_cli_detect_without_labels_or_network(tmp_path, capsys):

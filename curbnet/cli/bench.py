@@ -60,7 +60,9 @@ def run(args: argparse.Namespace) -> int:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
     predictor = getattr(det, "predictor", None)
     backend = getattr(predictor, "backend", "?")                          # onnxruntime, or torch
-    cnn = f", CNN on {threads} thread{'s' if threads > 1 else ''} ({backend}" if args.labels == "model" else ""
+    precision = getattr(predictor, "precision", "?")                      # int8, fp32 or bf16
+    cnn = (f", CNN on {threads} thread{'s' if threads > 1 else ''} ({backend} {precision}"
+           if args.labels == "model" else "")
     if cnn and scans:
         width = scans[0].shape[1]
         take = predictor.column_map(width)[0] if hasattr(predictor, "column_map") else None

@@ -9,6 +9,16 @@ stale export: `LabelPredictor` then runs torch. The graph takes the cell-major (
 so no copy is made on either side; rows and width are dynamic.
 
     python -m curbnet.model.onnx_backend [CHECKPOINT]       # writes CHECKPOINT.onnx
+    python -m curbnet.model.onnx_backend --int8 [CHECKPOINT] # writes CHECKPOINT.int8.onnx (needs the data)
+
+The int8 export (`quantize`) is ONNX Runtime's static quantization of the float32 one (QDQ:
+per-channel int8 weights, uint8 activations, MinMax ranges), with the head, the last convolution
+that writes the logits, kept in float32. Its ranges come from the network's inputs on scans of
+the training side only (`int8.calibration_inputs`: PandaSet 002 frames 00-40, every fifth, and
+simulated validation streets, seed 50000, on both shipped sensors). It runs the forward ~6-8 ms
+faster on 2 cores without VNNI (47 and 57 x 1856 cells) and is what `LabelPredictor` takes by
+default where it is present (precision "auto", CPUs without AMX; docs/results.md, "The forward in
+int8 with its head in float32").
 """
 from __future__ import annotations
 
@@ -26,6 +36,7 @@ from ..errors import CurbnetInputError
 from .net import RangeNet, fuse_bn
 
 DIGEST_KEY = "curbnet_weights_digest"
+PRECISION_KEY = "curbnet_precision"      # "int8" in the int8 export; absent in the float32 one
 
 
 def weights_digest(net: nn.Module) -> str:
@@ -79,6 +90,55 @@ def export(net: RangeNet, path: str | Path | None = None, digest: str | None = N
     return data
 
 
+def quantize(model: str | Path | bytes, inputs: list[np.ndarray], path: str | Path | None = None) -> bytes:
+    """The int8 export of a float32 one (see the module docstring), with its weights digest; written
+    atomically to `path` if given.
+
+    model : the float32 export (`export`'s bytes, or its file)
+    inputs : (1, h, W, C) float32 network inputs (`OrtNet`'s layout) whose ranges set the activations'
+    """
+    try:
+        import onnx
+        from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, QuantFormat,
+                                              QuantType, quantize_static)
+    except ImportError:
+        raise CurbnetInputError("onnx int8 export", "needs onnx and onnxruntime (pip install onnx==1.23.2)") from None
+    if not inputs:
+        raise CurbnetInputError("onnx int8 export", "no calibration inputs")
+    src = onnx.load_from_string(model) if isinstance(model, bytes) else onnx.load(str(model))
+    convs = [n.name for n in src.graph.node if n.op_type == "Conv"]
+
+    class Inputs(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.it = iter(inputs)
+
+        def get_next(self):
+            x = next(self.it, None)
+            return None if x is None else {"x": np.ascontiguousarray(x, dtype=np.float32)}
+
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        f32, q8 = Path(tmp) / "f32.onnx", Path(tmp) / "int8.onnx"
+        onnx.save(src, str(f32))
+        # The head (the last Conv) stays float32: the logits' step there is what the decode reads.
+        quantize_static(str(f32), str(q8), Inputs(), quant_format=QuantFormat.QDQ, per_channel=True,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        calibrate_method=CalibrationMethod.MinMax, nodes_to_exclude=convs[-1:])
+        out = onnx.load(str(q8))
+    del out.metadata_props[:]
+    for p in src.metadata_props:
+        entry = out.metadata_props.add()
+        entry.key, entry.value = p.key, p.value
+    entry = out.metadata_props.add()
+    entry.key, entry.value = PRECISION_KEY, "int8"
+    data = out.SerializeToString()
+    if path is not None:
+        from ..io.atomic import atomic_path
+        with atomic_path(Path(path)) as tmp_path:
+            Path(tmp_path).write_bytes(data)
+    return data
+
+
 def available() -> bool:
     try:
         import onnxruntime  # noqa: F401
@@ -119,7 +179,9 @@ class OrtNet:
         except Exception as exc:
             raise CurbnetInputError(model if not isinstance(model, bytes) else "onnx model",
                                     f"not a loadable ONNX model ({type(exc).__name__})") from None
-        self.digest = self.session.get_modelmeta().custom_metadata_map.get(DIGEST_KEY)
+        meta = self.session.get_modelmeta().custom_metadata_map
+        self.digest = meta.get(DIGEST_KEY)                    # the weights it was exported from
+        self.precision = meta.get(PRECISION_KEY, "fp32")      # "fp32" or "int8"
         self.threads = int(threads)
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
@@ -133,17 +195,39 @@ def onnx_path(checkpoint: str | Path) -> Path:
     return Path(checkpoint).with_suffix(".onnx")
 
 
+def int8_path(checkpoint: str | Path) -> Path:
+    """Where a checkpoint's int8 export lives: beside it, suffix .int8.onnx."""
+    return Path(checkpoint).with_suffix(".int8.onnx")
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint
     ap = argparse.ArgumentParser(description="export a RangeNet checkpoint to ONNX, beside it (for ONNX Runtime inference)")
     ap.add_argument("checkpoint", nargs="?", default=str(DEFAULT_CHECKPOINT))
-    ap.add_argument("--out", default=None, help="default: CHECKPOINT with suffix .onnx")
+    ap.add_argument("--out", default=None, help="default: CHECKPOINT with suffix .onnx (.int8.onnx with --int8)")
+    ap.add_argument("--int8", action="store_true",
+                    help="write CHECKPOINT.int8.onnx instead, quantized from the float32 export beside the "
+                         "checkpoint (exported first where missing or stale), ranges from training-side scans")
+    ap.add_argument("--data", type=Path, default=None, help="data root for --int8 (default: $CURBNET_DATA or ../shared/data)")
     a = ap.parse_args(argv)
     model, _, _ = load_checkpoint(a.checkpoint)
     out = Path(a.out) if a.out else onnx_path(a.checkpoint)
-    export(model, out)
-    print(f"wrote {out} (weights {weights_digest(model)})")
+    digest = weights_digest(model)
+    if not a.int8:
+        export(model, out)
+        print(f"wrote {out} (weights {digest})")
+        return 0
+    f32 = onnx_path(a.checkpoint)
+    src = f32 if f32.is_file() and available() and OrtNet(f32).digest == digest else export(model, f32)
+    from .int8 import calibration_inputs
+    try:
+        inputs = calibration_inputs(a.checkpoint, a.data)
+    except CurbnetInputError as err:
+        raise SystemExit(f"onnx_backend: {err}") from None
+    q8 = Path(a.out) if a.out else int8_path(a.checkpoint)
+    quantize(src, inputs, q8)
+    print(f"wrote {q8} (int8, head in float32, weights {digest}; activation ranges from {len(inputs)} scans)")
     return 0
 
 

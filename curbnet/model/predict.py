@@ -1,9 +1,12 @@
 """LabelPredictor: per-cell classes and curb probability for a raw scan, from a shipped checkpoint.
 
 Inference only: plain torch, no Lightning. The forward is `infer.InferenceNet` (BatchNorm folded,
-channels-last, fused ops; bfloat16 on CPUs with AMX), or, in float32 where onnxruntime is installed
-and the checkpoint has a matching ONNX export beside it, ONNX Runtime (`onnx_backend.OrtNet`,
-about a quarter faster on CPUs without AMX). Besides that forward:
+channels-last, fused ops; bfloat16 on CPUs with AMX), or, where onnxruntime is installed and the
+checkpoint has a matching ONNX export beside it, ONNX Runtime (`onnx_backend.OrtNet`): in float32
+about a quarter faster than torch on CPUs without AMX, and in int8 with the head in float32
+(`rangenet.int8.onnx`, the default there since 2026-12-18: another 6-8 ms off the forward on 2
+cores; 98.5 % of classes as float32's on random input, the hybrid's F1 within 0.007 of float32's
+on every generalization set, docs/results.md). Besides that forward:
 
 - Rows that look above the horizon are not run. Rows come highest beam first; the leading rows
   whose returns mostly lie above `skip_above_deg` (measured on the scan) cannot see the road
@@ -49,7 +52,7 @@ from .net import fuse_bn
 SKIP_ABOVE_DEG = 0.1      # deg, sensor frame: leading rows looking higher are not run (see the module docstring)
 RUN_COLUMNS = pandar64.W  # columns per ring the network runs on at most: the Pandar64's, all it trained on
 SKIPPED_LABEL = classes.UNLABELLED
-PRECISIONS = ("auto", "fp32", "bf16")
+PRECISIONS = ("auto", "fp32", "bf16", "int8")
 BACKENDS = ("auto", "torch", "onnxruntime")
 
 
@@ -97,7 +100,9 @@ class LabelPredictor:
         are not run and come out Unlabelled with curb score 0; None runs every row
     precision : "fp32"; "bf16" (bfloat16 convolutions: ~3x faster on CPUs with AMX, slower on
         others; on PandaSet 002 test frames 99.8 % of the classes equal fp32's, mIoU and curb
-        scores unchanged to 3 decimals); "auto" picks bf16 where the CPU has AMX, else fp32
+        scores unchanged to 3 decimals); "int8" (ONNX Runtime on `onnx_int8`, the int8 export with
+        the head in float32, `onnx_backend.quantize`); "auto" picks bf16 where the CPU has AMX,
+        else int8 where `onnx_int8` holds this model's int8 export and onnxruntime imports, else fp32
     threads : torch intra-op threads for the forward (set for the call, then restored); None
         leaves torch's process-wide setting alone. On a machine whose cores are busy with other
         work, 1 thread is far safer than 2: waiting OpenMP threads stall every layer. ONNX
@@ -107,6 +112,7 @@ class LabelPredictor:
         "auto" takes onnxruntime where the precision is fp32, onnxruntime imports and `onnx_model`
         holds this model's export (its weights digest matches), else torch
     onnx_model : path or bytes of the model's ONNX export (`onnx_backend.export`); None: none
+    onnx_int8 : path or bytes of its int8 export (`onnx_backend.quantize`); None: none
     compiled : build the input and decode the logits with the numba kernels (curbnet.model.kernels);
         False: the NumPy / torch reference passes (equal labels; probabilities to float32 rounding)
     columns : columns per ring the network runs on at most (wider scans are resampled to it, see
@@ -118,7 +124,7 @@ class LabelPredictor:
                  skip_above_deg: float | None = SKIP_ABOVE_DEG, precision: str = "auto",
                  threads: int | None = None, calibration: tuple[float, float] = (1.0, 0.0),
                  backend: str = "auto", onnx_model: str | Path | bytes | None = None, compiled: bool = True,
-                 columns: int | None = RUN_COLUMNS):
+                 columns: int | None = RUN_COLUMNS, onnx_int8: str | Path | bytes | None = None):
         if backend not in BACKENDS:
             raise CurbnetInputError("predictor", f"backend must be one of {BACKENDS}, got {backend!r}")
         if precision not in PRECISIONS:
@@ -136,8 +142,11 @@ class LabelPredictor:
         self.skip_above_deg = skip_above_deg
         self.threads = threads
         self.compiled = compiled
-        self.precision = ("bf16" if bf16_is_fast() else "fp32") if precision == "auto" else precision
-        self.net = self._ort(backend, onnx_model)
+        int8 = self._int8(precision, backend, onnx_int8)      # OrtNet of the int8 export, or None
+        if precision == "auto":
+            precision = "bf16" if bf16_is_fast() else "int8" if int8 is not None else "fp32"
+        self.precision = precision
+        self.net = int8 if precision == "int8" else self._ort(backend, onnx_model)
         self.backend = "onnxruntime" if self.net is not None else "torch"
         if self.net is None:
             self.net = InferenceNet(self.model, torch.bfloat16 if self.precision == "bf16" else torch.float32)
@@ -145,6 +154,27 @@ class LabelPredictor:
         self.columns = columns
         self._maps: dict[int, tuple[np.ndarray | None, np.ndarray]] = {}   # scan width -> (take, back)
         self._buf = torch.empty(0)                  # (rows * W * C,) float32 input buffer, grown as needed
+
+    def _int8(self, precision: str, backend: str, onnx_int8):
+        """An `OrtNet` of the int8 export where precision asks for it (or "auto" may take it), else None."""
+        from . import onnx_backend
+        if precision not in ("int8", "auto") or backend == "torch" or (precision == "auto" and bf16_is_fast()):
+            if precision == "int8":
+                raise CurbnetInputError("predictor", "precision int8 runs on the onnxruntime backend only")
+            return None
+        if onnx_int8 is None or not onnx_backend.available():
+            if precision == "int8":
+                raise CurbnetInputError("predictor", "precision int8 needs onnxruntime and the int8 export beside the "
+                                        "checkpoint (python -m curbnet.model.onnx_backend --int8 CHECKPOINT)")
+            return None
+        net = onnx_backend.OrtNet(onnx_int8, self.threads or torch.get_num_threads())
+        if net.digest == self.weights_digest and net.precision == "int8":
+            return net
+        if precision == "int8":
+            raise CurbnetInputError(onnx_int8 if not isinstance(onnx_int8, bytes) else "int8 export",
+                                    "is not the int8 export of these weights (export it again: "
+                                    "python -m curbnet.model.onnx_backend --int8 CHECKPOINT)")
+        return None   # auto: an export of other weights is never used
 
     def _ort(self, backend: str, onnx_model):
         """An `OrtNet` of this model as `backend` asks (see the class docstring), or None for torch."""
@@ -168,8 +198,8 @@ class LabelPredictor:
     def from_checkpoint(cls, path: str | Path | None = None, **kwargs) -> "LabelPredictor":
         """Load a checkpoint; None means the one shipped in curbnet/weights/rangenet.pt.
         Keyword arguments go to the constructor (skip_above_deg, precision, threads, backend, columns); its
-        ONNX export is taken from beside it (`onnx_backend.onnx_path`) when there is one."""
-        from .onnx_backend import onnx_path
+        ONNX exports are taken from beside it (`onnx_backend.onnx_path`, `int8_path`) when there are."""
+        from .onnx_backend import int8_path, onnx_path
         path = DEFAULT_CHECKPOINT if path is None else path
         model, stats, blob = load_checkpoint(path)
         info = {k: blob.get(k) for k in ("code_version", "model", "metrics", "train_config", "calibration")}
@@ -177,6 +207,8 @@ class LabelPredictor:
         kwargs.setdefault("columns", trained_columns(blob.get("train_config")))
         if "onnx_model" not in kwargs and onnx_path(path).is_file():
             kwargs["onnx_model"] = onnx_path(path)
+        if "onnx_int8" not in kwargs and int8_path(path).is_file():
+            kwargs["onnx_int8"] = int8_path(path)
         return cls(model, stats, info, **kwargs)
 
     @contextmanager

@@ -60,3 +60,48 @@ def test_stale_export_falls_back_to_torch_and_export_round_trips(tmp_path):
         LabelPredictor.from_checkpoint(other, precision="bf16", backend="onnxruntime")
     with pytest.raises(CurbnetInputError, match="backend"):
         LabelPredictor.from_checkpoint(other, backend="tensorrt")
+
+
+def test_shipped_int8_export_is_of_the_shipped_weights_and_the_default_without_amx():
+    """`python -m curbnet.model.onnx_backend --int8` after every change of curbnet/weights/rangenet.pt."""
+    from curbnet.model.infer import bf16_is_fast
+    from curbnet.model.onnx_backend import int8_path
+    assert int8_path(DEFAULT_CHECKPOINT).is_file()
+    q8 = LabelPredictor.from_checkpoint(precision="int8")
+    assert (q8.precision, q8.backend, q8.net.precision) == ("int8", "onnxruntime", "int8")
+    assert q8.net.digest == q8.weights_digest
+    if not bf16_is_fast():
+        assert LabelPredictor.from_checkpoint().precision == "int8"
+    f32 = LabelPredictor.from_checkpoint(precision="fp32")
+    scan = street()
+    a, b = q8.predict_all(scan, None, scan.valid), f32.predict_all(scan, None, scan.valid)
+    on = scan.valid
+    assert (a.labels[on] == b.labels[on]).mean() > 0.97            # measured 0.985 on random input
+    assert np.abs(a.curb[on] - b.curb[on]).mean() < 0.02
+
+
+def test_int8_export_round_trips_and_a_stale_one_is_never_used(tmp_path):
+    pytest.importorskip("onnx")
+    from curbnet.model import onnx_backend
+    path = tiny_checkpoint(tmp_path, 0)
+    model = load_checkpoint(path)[0]
+    rng = np.random.default_rng(0)
+    inputs = [rng.standard_normal((1, 5, 32, 6)).astype(np.float32) for _ in range(4)]
+    onnx_backend.quantize(onnx_backend.export(model), inputs, onnx_backend.int8_path(path))
+    pred = LabelPredictor.from_checkpoint(path, columns=None)
+    assert (pred.precision, pred.backend) == ("int8", "onnxruntime") or pred.precision == "bf16"
+    ref = LabelPredictor.from_checkpoint(path, precision="fp32", backend="torch", columns=None)
+    x = torch.from_numpy(inputs[0]).permute(0, 3, 1, 2)[0]
+    y8, y32 = pred.logits(x).detach().numpy(), ref.logits(x).detach().numpy()
+    assert np.abs(y8 - y32).max() < 0.1 * np.abs(y32).max()        # int8 steps, not another network
+    other = tiny_checkpoint(tmp_path, 1)                           # other weights, the old int8 export beside them
+    onnx_backend.int8_path(path).rename(onnx_backend.int8_path(other))
+    assert LabelPredictor.from_checkpoint(other, precision="auto").precision in ("fp32", "bf16")
+    with pytest.raises(CurbnetInputError, match="not the int8 export"):
+        LabelPredictor.from_checkpoint(other, precision="int8")
+    with pytest.raises(CurbnetInputError, match="onnxruntime backend"):
+        LabelPredictor.from_checkpoint(other, precision="int8", backend="torch")
+    with pytest.raises(CurbnetInputError, match="int8 export beside"):
+        LabelPredictor.from_checkpoint(tiny_checkpoint(tmp_path, 2), precision="int8")
+    with pytest.raises(CurbnetInputError, match="no calibration inputs"):
+        onnx_backend.quantize(onnx_backend.export(model), [])
