@@ -9,7 +9,7 @@ stale export: `LabelPredictor` then runs torch. The graph takes the cell-major (
 so no copy is made on either side; rows and width are dynamic.
 
     python -m curbnet.model.onnx_backend [CHECKPOINT]       # writes CHECKPOINT.onnx
-    python -m curbnet.model.onnx_backend --int8 [CHECKPOINT] # writes CHECKPOINT.int8.onnx (needs the data)
+    python -m curbnet.model.int8 [CHECKPOINT]                # writes CHECKPOINT.int8.onnx (needs the data)
 
 The int8 export (`quantize`) is ONNX Runtime's static quantization of the float32 one (QDQ:
 per-channel int8 weights, uint8 activations, MinMax ranges), with the head, the last convolution
@@ -205,29 +205,12 @@ def main(argv: list[str] | None = None) -> int:
     from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint
     ap = argparse.ArgumentParser(description="export a RangeNet checkpoint to ONNX, beside it (for ONNX Runtime inference)")
     ap.add_argument("checkpoint", nargs="?", default=str(DEFAULT_CHECKPOINT))
-    ap.add_argument("--out", default=None, help="default: CHECKPOINT with suffix .onnx (.int8.onnx with --int8)")
-    ap.add_argument("--int8", action="store_true",
-                    help="write CHECKPOINT.int8.onnx instead, quantized from the float32 export beside the "
-                         "checkpoint (exported first where missing or stale), ranges from training-side scans")
-    ap.add_argument("--data", type=Path, default=None, help="data root for --int8 (default: $CURBNET_DATA or ../shared/data)")
+    ap.add_argument("--out", default=None, help="default: CHECKPOINT with suffix .onnx")
     a = ap.parse_args(argv)
     model, _, _ = load_checkpoint(a.checkpoint)
     out = Path(a.out) if a.out else onnx_path(a.checkpoint)
-    digest = weights_digest(model)
-    if not a.int8:
-        export(model, out)
-        print(f"wrote {out} (weights {digest})")
-        return 0
-    f32 = onnx_path(a.checkpoint)
-    src = f32 if f32.is_file() and available() and OrtNet(f32).digest == digest else export(model, f32)
-    from .int8 import calibration_inputs
-    try:
-        inputs = calibration_inputs(a.checkpoint, a.data)
-    except CurbnetInputError as err:
-        raise SystemExit(f"onnx_backend: {err}") from None
-    q8 = Path(a.out) if a.out else int8_path(a.checkpoint)
-    quantize(src, inputs, q8)
-    print(f"wrote {q8} (int8, head in float32, weights {digest}; activation ranges from {len(inputs)} scans)")
+    export(model, out)
+    print(f"wrote {out} (weights {weights_digest(model)})")
     return 0
 
 

@@ -165,7 +165,7 @@ class LabelPredictor:
         if onnx_int8 is None or not onnx_backend.available():
             if precision == "int8":
                 raise CurbnetInputError("predictor", "precision int8 needs onnxruntime and the int8 export beside the "
-                                        "checkpoint (python -m curbnet.model.onnx_backend --int8 CHECKPOINT)")
+                                        "checkpoint (python -m curbnet.model.int8 CHECKPOINT)")
             return None
         net = onnx_backend.OrtNet(onnx_int8, self.threads or torch.get_num_threads())
         if net.digest == self.weights_digest and net.precision == "int8":
@@ -173,7 +173,7 @@ class LabelPredictor:
         if precision == "int8":
             raise CurbnetInputError(onnx_int8 if not isinstance(onnx_int8, bytes) else "int8 export",
                                     "is not the int8 export of these weights (export it again: "
-                                    "python -m curbnet.model.onnx_backend --int8 CHECKPOINT)")
+                                    "python -m curbnet.model.int8 CHECKPOINT)")
         return None   # auto: an export of other weights is never used
 
     def _ort(self, backend: str, onnx_model):

@@ -63,7 +63,7 @@ def test_stale_export_falls_back_to_torch_and_export_round_trips(tmp_path):
 
 
 def test_shipped_int8_export_is_of_the_shipped_weights_and_the_default_without_amx():
-    """`python -m curbnet.model.onnx_backend --int8` after every change of curbnet/weights/rangenet.pt."""
+    """`python -m curbnet.model.int8` after every change of curbnet/weights/rangenet.pt."""
     from curbnet.model.infer import bf16_is_fast
     from curbnet.model.onnx_backend import int8_path
     assert int8_path(DEFAULT_CHECKPOINT).is_file()
@@ -105,3 +105,12 @@ def test_int8_export_round_trips_and_a_stale_one_is_never_used(tmp_path):
         LabelPredictor.from_checkpoint(tiny_checkpoint(tmp_path, 2), precision="int8")
     with pytest.raises(CurbnetInputError, match="no calibration inputs"):
         onnx_backend.quantize(onnx_backend.export(model), [])
+
+
+def test_int8_command_without_the_data_is_a_one_line_error(tmp_path, capsys):
+    from curbnet.model import int8
+    path = tiny_checkpoint(tmp_path, 0)
+    assert int8.main([str(path), "--data", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "nowhere" in err and "PandaSet 002" in err
+    assert not onnx_path(path).exists() and not onnx_path(path).with_suffix(".int8.onnx").exists()
