@@ -107,10 +107,11 @@ class LabelPredictor:
         leaves torch's process-wide setting alone. On a machine whose cores are busy with other
         work, 1 thread is far safer than 2: waiting OpenMP threads stall every layer. ONNX
         Runtime's session gets the same count (None: torch's current one).
-    backend : "torch" (`InferenceNet`); "onnxruntime" (`onnx_backend.OrtNet`, float32 only; exports
-        the model in memory when `onnx_model` is missing or stale, which needs the onnx package);
-        "auto" takes onnxruntime where the precision is fp32, onnxruntime imports and `onnx_model`
-        holds this model's export (its weights digest matches), else torch
+    backend : "torch" (`InferenceNet`); "onnxruntime" (`onnx_backend.OrtNet`, float32 or int8; in
+        float32 it exports the model in memory when `onnx_model` is missing or stale, which needs the
+        onnx package); "auto" takes onnxruntime where the precision is int8, or fp32 with onnxruntime
+        importing and `onnx_model` holding this model's float32 export (its weights digest matches),
+        else torch
     onnx_model : path or bytes of the model's ONNX export (`onnx_backend.export`); None: none
     onnx_int8 : path or bytes of its int8 export (`onnx_backend.quantize`); None: none
     compiled : build the input and decode the logits with the numba kernels (curbnet.model.kernels);
@@ -183,12 +184,13 @@ class LabelPredictor:
                                                           or not onnx_backend.available())):
             return None
         if backend == "onnxruntime" and self.precision != "fp32":
-            raise CurbnetInputError("predictor", "the onnxruntime backend runs float32 only (precision='fp32')")
+            raise CurbnetInputError("predictor", "the onnxruntime backend runs float32 or int8 (precision 'fp32' or 'int8')")
         if backend == "onnxruntime" and not onnx_backend.available():
             raise CurbnetInputError("predictor", "backend onnxruntime needs onnxruntime (pip install onnxruntime==1.31.1)")
         threads = self.threads or torch.get_num_threads()
         net = onnx_backend.OrtNet(onnx_model, threads) if onnx_model is not None else None
-        if net is not None and net.digest == self.weights_digest:
+        # The float32 export of these weights only: an int8 file given as onnx_model would run int8 as fp32.
+        if net is not None and net.digest == self.weights_digest and net.precision == "fp32":
             return net
         if backend == "auto":   # an export of other weights (a retrained checkpoint): torch, never a stale model
             return None

@@ -48,7 +48,8 @@ class TrackConfig:
 
 def moved_curve(coef: np.ndarray, T: np.ndarray, gate_x: float) -> np.ndarray:
     """(3,) (a, b, c) of the curve y = a x^2 + b x + c after the (4, 4) rigid motion T, refitted
-    over x = -gate_x .. 1.5 gate_x of the previous frame."""
+    over x = -gate_x .. 1.5 gate_x of the previous frame. The reference `moved_curves` (what the
+    tracker calls) is tested against."""
     xs = np.linspace(-gate_x, 1.5 * gate_x, 9)                                   # (9,) m, previous frame
     pts = np.stack([xs, np.polyval(coef, xs), np.zeros_like(xs)], axis=1)
     moved = pts @ T[:3, :3].T + T[:3, 3]                                          # (9, 3) m, current frame

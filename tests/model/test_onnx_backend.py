@@ -94,6 +94,8 @@ def test_int8_export_round_trips_and_a_stale_one_is_never_used(tmp_path):
     x = torch.from_numpy(inputs[0]).permute(0, 3, 1, 2)[0]
     y8, y32 = pred.logits(x).detach().numpy(), ref.logits(x).detach().numpy()
     assert np.abs(y8 - y32).max() < 0.1 * np.abs(y32).max()        # int8 steps, not another network
+    # The int8 file handed over as the float32 export is not run as float32.
+    assert LabelPredictor(model, ref.stats, precision="fp32", onnx_model=onnx_backend.int8_path(path)).backend == "torch"
     other = tiny_checkpoint(tmp_path, 1)                           # other weights, the old int8 export beside them
     onnx_backend.int8_path(path).rename(onnx_backend.int8_path(other))
     assert LabelPredictor.from_checkpoint(other, precision="auto").precision in ("fp32", "bf16")
