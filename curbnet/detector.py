@@ -18,7 +18,7 @@ from .errors import CurbnetInputError
 from .heap import retain_freed_memory
 from .stages.features import FeatureConfig, curb_features
 from .classes import GROUND, SIDEWALK
-from .stages.fitting import FitConfig, curve_band, fit_covariance, innermost, left_of, ransac_quadratic
+from .stages.fitting import FitConfig, curve_band, fit_covariance, height_line, innermost, left_of, ransac_quadratic
 from .stages.memory import CurbMemory, near_points
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
@@ -53,6 +53,9 @@ class DetectorConfig:
     max_gap_s: float = 0.15        # s, a longer time step between frames resets queue and tracker
     fit_band_m: float = 0.15       # m, on-road cells this close (in y) to a fitted curb, within its
                                    # inliers' x span, are curb too (rings running along a curb; 0: off)
+    fit_band_dz: float = 0.3       # m, ...and within this of the height line z(x) of the fit's inliers (a
+                                   # barrier or wall standing on the curb line is no curb; 0: any height;
+                                   # docs/results.md, "The fit band held to the fit's height")
     column_fit_weight: float = 0.2 # 1, weight of a foot found along a column (across the rings) in the fits
     support_m: float = 0.15        # m, a tracked side without a fit is supported by this frame's
     support_points: int = 3        # candidates this close to its predicted curve, at least this many
@@ -67,7 +70,7 @@ class DetectorConfig:
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
         require(self.queue_hold_frames >= self.queue_frames, "detector", "queue_hold_frames >= queue_frames")
-        require_non_negative(self, "detector", "fit_band_m", "support_m", "support_points", "queue_hold_m",
+        require_non_negative(self, "detector", "fit_band_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
                              "memory_frames")
         require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
         require(self.threads in (1, 2), "detector", f"threads is 1 or 2, got {self.threads}")
@@ -340,7 +343,7 @@ class CurbDetector:
         Near the ego the rings run along the curb, so no ring shows a step there; the fit found
         from the crossings farther out still says where the curb is.
         """
-        coefs, spans = [], []
+        coefs, spans, heights = [], [], []
         for side in ("left", "right"):
             coef, inl = fits[side], inliers[side]
             if not np.isfinite(coef).all() or not inl.any():
@@ -348,7 +351,9 @@ class CurbDetector:
             xs = xyz[..., 0][inl]                                      # (n,) m, the inliers' x
             coefs.append(coef)
             spans.append((xs.min(), xs.max()))   # the curve only where it has data
-        return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m)
+            heights.append(height_line(xs, xyz[..., 2][inl]))
+        dz = self.config.fit_band_dz
+        return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m, heights if dz > 0 else None, dz)
 
     def _move_queue(self, scan: Scan, off_xyz: np.ndarray) -> None:
         """Bring the queued candidates into this frame by the ego motion (ICP, or poses)."""

@@ -319,37 +319,64 @@ def _refit_reference(x: np.ndarray, y: np.ndarray, w: np.ndarray, cfg: FitConfig
     return np.linalg.lstsq(A, rhs, rcond=None)[0]
 
 
-def curve_band(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float) -> np.ndarray:
+def height_line(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """(2,) float64 (z0, z1): the least-squares line z = z0 + z1 x of a fit's inliers (x, z (n,) m,
+    sensor frame; the curb's foot along the road). One inlier, or all at one x: level at their mean z."""
+    x, z = np.asarray(x, np.float64), np.asarray(z, np.float64)
+    xm, zm = x.mean(), z.mean()
+    dx = x - xm
+    sxx = float(dx @ dx)                                        # m^2
+    if x.size < 2 or sxx <= 0:
+        return np.array([zm, 0.0])
+    # z1 = sum (x - xm)(z - zm) / sum (x - xm)^2, z0 = zm - z1 xm: np.polyfit's line in closed form
+    # (its SVD took 0.17 ms a side).
+    z1 = float(dx @ (z - zm)) / sxx
+    return np.array([zm - z1 * xm, z1])
+
+
+def curve_band(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float,
+               heights: list | None = None, dz: float = 0.0) -> np.ndarray:
     """(H, W) bool, on-road cells within band (m, in y) of a fitted curve inside its x span.
 
     xyz (H, W, 3) float32 metres, sensor frame; on_road (H, W) bool; coefs: (3,) float (a, b, c)
     per curve, spans: (lo, hi) x range per curve, in xyz's dtype (its inliers' min and max).
+    heights: optional (2,) float (z0, z1) per curve, the line z = z0 + z1 x of its inliers (m,
+    sensor frame); with dz > 0 a cell more than dz above or below it is not marked (a barrier
+    or a wall standing on the curb line is no curb).
     One compiled pass over the image (_curve_band); `curve_band_numpy` is its reference.
     """
     k = len(coefs)
     c = np.asarray(coefs, dtype=np.float64).reshape(k, 3)
     s = np.asarray(spans, dtype=xyz.dtype).reshape(k, 2)
-    return _curve_band(np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), c, s, float(band))
+    zl = (np.zeros((k, 2)) if heights is None or dz <= 0 else np.asarray(heights, dtype=np.float64).reshape(k, 2))
+    return _curve_band(np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), c, s, float(band), zl,
+                       float(dz) if heights is not None else 0.0)
 
 
-def curve_band_numpy(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float) -> np.ndarray:
+def curve_band_numpy(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float,
+                     heights: list | None = None, dz: float = 0.0) -> np.ndarray:
     """`curve_band` in NumPy: np.polyval on the span's cells (polyval is per element)."""
     out = np.zeros(on_road.shape, dtype=bool)
-    x, y = xyz[..., 0], xyz[..., 1]
+    x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
     cells = np.flatnonzero(on_road)                                    # (M,) only on-road cells can be curb
-    xr, yr = x.reshape(-1)[cells], y.reshape(-1)[cells]                # (M,) m, float32
+    xr, yr, zr = x.reshape(-1)[cells], y.reshape(-1)[cells], z.reshape(-1)[cells]   # (M,) m, float32
     near = np.zeros(cells.size, dtype=bool)
-    for coef, (lo, hi) in zip(coefs, spans):
+    for k, (coef, (lo, hi)) in enumerate(zip(coefs, spans)):
         span = np.flatnonzero((xr >= lo) & (xr <= hi))
-        near[span] |= np.abs(yr[span] - np.polyval(coef, xr[span])) <= band
+        hit = np.abs(yr[span] - np.polyval(coef, xr[span])) <= band
+        if heights is not None and dz > 0:
+            z0, z1 = heights[k]
+            hit &= np.abs(zr[span].astype(np.float64) - (z0 + z1 * xr[span].astype(np.float64))) <= dz
+        near[span] |= hit
     out.reshape(-1)[cells[near]] = True
     return out
 
 
 @njit(cache=True)
-def _curve_band(xyz, on_road, coefs, spans, band):
+def _curve_band(xyz, on_road, coefs, spans, band, heights, dz):
     """np.polyval's Horner steps as NumPy runs them on a float32 x: y = 0 * x in float32, then
-    y = y x + c in float64 (a float64 coefficient promotes), |y_cell - y| in float64."""
+    y = y x + c in float64 (a float64 coefficient promotes), |y_cell - y| in float64; with dz > 0,
+    |z_cell - (z0 + z1 x)| <= dz in float64 too."""
     h, w = on_road.shape
     out = np.zeros((h, w), dtype=np.bool_)
     zero = np.zeros(1, dtype=xyz.dtype)[0]
@@ -360,6 +387,8 @@ def _curve_band(xyz, on_road, coefs, spans, band):
             x, y = xyz[r, col, 0], xyz[r, col, 1]
             for k in range(coefs.shape[0]):
                 if x >= spans[k, 0] and x <= spans[k, 1]:
+                    if dz > 0 and abs(np.float64(xyz[r, col, 2]) - (heights[k, 0] + heights[k, 1] * np.float64(x))) > dz:
+                        continue
                     v = np.float64(zero * x) + coefs[k, 0]
                     for j in range(1, coefs.shape[1]):
                         v = v * np.float64(x) + coefs[k, j]

@@ -117,6 +117,30 @@ def test_curve_band_matches_numpy_polyval():
         assert np.array_equal(got, want) and (k == 0 or got.sum() > 50)
 
 
+def test_curve_band_height_bound_matches_numpy_and_drops_a_barrier():
+    # With the inliers' height line (detector.fit_band_dz) the compiled band marks what the NumPy
+    # one marks, and a stack of cells on the curb line far above the feet (a barrier) is not marked.
+    from curbnet.stages.fitting import curve_band, curve_band_numpy, height_line
+    rng = np.random.default_rng(23)
+    xyz = rng.uniform(-30, 30, (32, 200, 3)).astype(np.float32)
+    coef = np.array([0.001, -0.02, 4.0])
+    x = xyz[..., 0].astype(np.float64)
+    xyz[..., 1] = (np.polyval(coef, x) + rng.uniform(-0.1, 0.1, x.shape)).astype(np.float32)   # all on the band
+    line = np.array([-1.8, 0.01])                                          # the feet: z = -1.8 + 0.01 x
+    xyz[..., 2] = (line[0] + line[1] * x + rng.uniform(-0.5, 1.0, x.shape)).astype(np.float32)
+    on_road = rng.random((32, 200)) < 0.9
+    spans = [(np.float32(-30.0), np.float32(30.0))]
+    got = curve_band(xyz, on_road, [coef], spans, 0.15, [line], 0.3)
+    want = curve_band_numpy(xyz, on_road, [coef], spans, 0.15, [line], 0.3)
+    assert np.array_equal(got, want)
+    dz = xyz[..., 2].astype(np.float64) - (line[0] + line[1] * x)
+    assert got[on_road & (np.abs(dz) < 0.29)].all() and not got[np.abs(dz) > 0.31].any()
+    assert np.array_equal(curve_band(xyz, on_road, [coef], spans, 0.15), on_road)   # no bound: every height
+    feet_x = np.linspace(-10, 20, 50)
+    assert np.allclose(height_line(feet_x, line[0] + line[1] * feet_x), line)
+    assert np.allclose(height_line(np.array([3.0]), np.array([-1.7])), [-1.7, 0.0])
+
+
 def test_design_rows_match_stack():
     # The refit's design matrix filled in place equals np.stack / np.vstack's (fitting._design).
     from curbnet.stages.fitting import _design
