@@ -53,6 +53,9 @@ class DetectorConfig:
     max_gap_s: float = 0.15        # s, a longer time step between frames resets queue and tracker
     fit_band_m: float = 0.15       # m, on-road cells this close (in y) to a fitted curb, within its
                                    # inliers' x span, are curb too (rings running along a curb; 0: off)
+    fit_band_reach_m: float = 5.0  # m, ...and up to this far beyond that span: a ring grazing the curb's foot
+                                   # beside the ego crosses no step, so no inlier lies there (0: the span only;
+                                   # docs/results.md, "The fit band beyond its inliers")
     fit_band_dz: float = 0.3       # m, ...and within this of the height line z(x) of the fit's inliers (a
                                    # barrier or wall standing on the curb line is no curb; 0: any height;
                                    # docs/results.md, "The fit band held to the fit's height")
@@ -70,7 +73,7 @@ class DetectorConfig:
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
         require(self.queue_hold_frames >= self.queue_frames, "detector", "queue_hold_frames >= queue_frames")
-        require_non_negative(self, "detector", "fit_band_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
+        require_non_negative(self, "detector", "fit_band_m", "fit_band_reach_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
                              "memory_frames")
         require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
         require(self.threads in (1, 2), "detector", f"threads is 1 or 2, got {self.threads}")
@@ -338,7 +341,8 @@ class CurbDetector:
                           n_ahead=n_ahead, n_behind=n_behind, tracking=state, timings=tm)
 
     def _near_fits(self, xyz: np.ndarray, on_road: np.ndarray, fits: dict, inliers: dict) -> np.ndarray:
-        """(H, W) bool on-road cells within fit_band_m of a side's fit, inside its inliers' x span.
+        """(H, W) bool on-road cells within fit_band_m of a side's fit, inside its inliers' x span
+        widened by fit_band_reach_m, and within fit_band_dz of the inliers' height line.
 
         Near the ego the rings run along the curb, so no ring shows a step there; the fit found
         from the crossings farther out still says where the curb is.
@@ -350,7 +354,8 @@ class CurbDetector:
                 continue
             xs = xyz[..., 0][inl]                                      # (n,) m, the inliers' x
             coefs.append(coef)
-            spans.append((xs.min(), xs.max()))   # the curve only where it has data
+            reach = xs.dtype.type(self.config.fit_band_reach_m)
+            spans.append((xs.min() - reach, xs.max() + reach))   # the curve where it has data (and reach m beyond)
             heights.append(height_line(xs, xyz[..., 2][inl]))
         dz = self.config.fit_band_dz
         return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m, heights if dz > 0 else None, dz)

@@ -354,3 +354,28 @@ def test_cli_detect_without_labels_or_network(tmp_path, capsys):
     rows = [ln.split() for ln in printed.splitlines() if ln.strip().startswith(("features", "total"))]
     assert len(rows) == 2 and all(r[2] == "ms" and r[4] == "ms" and float(r[3]) >= float(r[1]) for r in rows)
     assert cli.main(["detect", str(data), "--out", str(tmp_path / "bad"), "--labels", "nonsense"]) == 2
+
+
+def test_fit_band_reaches_beyond_the_inliers_and_keeps_to_their_height():
+    # detector._near_fits: on-road cells along a side's fit are curb within fit_band_reach_m of its
+    # inliers' x span (a ring grazing the foot beside the ego has no crossing there), and only near
+    # the inliers' height (fit_band_dz: a barrier on the curb line is not marked).
+    from dataclasses import replace as dc_replace
+    from curbnet.detector import CurbDetector, DetectorConfig
+    x = np.linspace(-20.0, 20.0, 401, dtype=np.float32)                 # m, every 0.1 m
+    xyz = np.zeros((3, x.size, 3), np.float32)
+    xyz[..., 0] = x
+    xyz[..., 1] = -4.0                                                  # on the fit y = -4
+    xyz[0, :, 2], xyz[1, :, 2], xyz[2, :, 2] = -1.9, -1.75, -1.0        # foot, lower face, a barrier's top
+    on_road = np.ones(xyz.shape[:2], bool)
+    inliers = np.zeros(xyz.shape[:2], bool)
+    inliers[0, (x >= 5.0) & (x <= 15.0)] = True
+    fits = {"left": np.full(3, np.nan), "right": np.array([0.0, 0.0, -4.0])}
+    masks = {"left": np.zeros_like(inliers), "right": inliers}
+    for reach in (0.0, 5.0):
+        det = CurbDetector(dc_replace(DetectorConfig(), fit_band_reach_m=reach))
+        band = det._near_fits(xyz, on_road, fits, masks)
+        inside = (x >= 5.0 - reach - 1e-4) & (x <= 15.0 + reach + 1e-4)
+        assert np.array_equal(band[0], inside) and np.array_equal(band[1], inside)
+        assert not band[2].any()                                        # 0.9 m above the feet
+    assert DetectorConfig().fit_band_reach_m == 5.0 and DetectorConfig().fit_band_dz == 0.3
