@@ -258,7 +258,7 @@ class CurbDetector:
             log.info("%s: no curb candidates", scan.name)
         lap("features")
         angles = angles_of.result()                                        # (K,) deg, road directions
-        n_ahead, n_behind = count_ahead_behind(angles)
+        n_ahead, n_behind = count_ahead_behind(angles, cfg.road_angles.sideways_deg)
         forward, rear = forward_rear(angles)
         lap("road_angles")              # what is left of them after the features (beside their last steps)
 

@@ -31,12 +31,16 @@ class RoadAnglesConfig:
     road_extent: bool = True       # a beam also ends where the drivable surface in its sector ends
     road_slack: float = 3.0        # m, added to the farthest road point (sparse far rings)
     merge_deg: float = 30.0        # deg, segment centres closer than this merge (SectorMergeThreshold)
+    sideways_deg: float = 0.0      # deg, segments within this of +-90 deg are neither ahead nor behind when the
+                                   # tracker counts them for an intersection (count_ahead_behind; 0: only +-90 exactly;
+                                   # 15 measured and not kept: it lost a real intersection's pause, docs/results.md)
 
     def check(self) -> None:
         require(0 < self.sector_deg <= 30 and 360 % self.sector_deg == 0, "road_angles",
                 "sector_deg must divide 360")
         require_positive(self, "road_angles", "median_size")
         require_non_negative(self, "road_angles", "min_sector_deg", "min_prominence", "road_slack", "merge_deg")
+        require(0 <= self.sideways_deg < 90, "road_angles", f"0 <= sideways_deg < 90 deg, got {self.sideways_deg}")
         require(self.beam_range > 0 and 0 < self.open_fraction <= 1, "road_angles",
                 "beam_range > 0 m and 0 < open_fraction <= 1")
 
@@ -280,10 +284,13 @@ def merge_angles(angles: np.ndarray, merge_deg: float) -> np.ndarray:
     return np.sort([np.degrees(np.arctan2(np.sin(g).mean(), np.cos(g).mean())) % 360.0 for g in rad])
 
 
-def count_ahead_behind(angles: np.ndarray) -> tuple[int, int]:
-    """Road segments ahead (|angle| < 90 deg) and behind (|angle| > 90 deg); sideways ones count as neither."""
+def count_ahead_behind(angles: np.ndarray, sideways_deg: float = 0.0) -> tuple[int, int]:
+    """Road segments ahead (|angle| < 90 - sideways_deg) and behind (|angle| > 90 + sideways_deg),
+    angles (K,) deg CCW from forward; those within sideways_deg of +-90 deg count as neither (a
+    driveway or a lot opening beside the ego is no road ahead)."""
     c = np.cos(np.radians(angles))
-    return int((c > 1e-6).sum()), int((c < -1e-6).sum())
+    lim = max(float(np.sin(np.radians(sideways_deg))), 1e-6)     # cos(90 - d) = sin(d)
+    return int((c > lim).sum()), int((c < -lim).sum())
 
 
 def forward_rear(angles: np.ndarray) -> tuple[float, float]:

@@ -33,6 +33,15 @@ def test_cross_street_ahead_adds_segments_ahead():
     assert ahead > behind, ang
 
 
+def test_sideways_segments_count_neither_way():
+    # road_angles.sideways_deg: a segment within it of +-90 deg (a driveway beside the ego) is
+    # neither ahead nor behind; at 0 only +-90 itself is.
+    ang = np.array([2.0, 176.0, 280.0, 95.0])
+    assert count_ahead_behind(ang) == (2, 2)
+    assert count_ahead_behind(ang, 15.0) == (1, 1)
+    assert count_ahead_behind(np.array([90.0, 270.0])) == (0, 0)
+
+
 def test_merge_wraps_and_defaults():
     assert np.allclose(merge_angles(np.array([2.0, 10.0, 355.0]), 30.0), [2.3333], atol=1e-3)
     assert forward_rear(np.zeros(0)) == (0.0, 180.0)
