@@ -52,6 +52,7 @@ road_angles:  # RoadAnglesConfig (curbnet.stages.road_angles)
   road_extent: true  # a beam also ends where the drivable surface in its sector ends
   road_slack: 3.0  # m, added to the farthest road point (sparse far rings)
   merge_deg: 30.0  # deg, segment centres closer than this merge (SectorMergeThreshold)
+  sideways_deg: 0.0  # deg, segments within this of +-90 deg are neither ahead nor behind when the tracker counts them for an intersection (0: only +-90 exactly; 15 measured and not kept)
 features:  # FeatureConfig (curbnet.stages.features.config)
   side_near: 0.1  # m, height windows start this far from the point...
   side_far: 2.4  # m, ...and end this far, on each side
