@@ -347,6 +347,7 @@ class CurbDetector:
         Near the ego the rings run along the curb, so no ring shows a step there; the fit found
         from the crossings farther out still says where the curb is.
         """
+        dz = self.config.fit_band_dz
         coefs, spans, heights = [], [], []
         for side in ("left", "right"):
             coef, inl = fits[side], inliers[side]
@@ -356,8 +357,8 @@ class CurbDetector:
             coefs.append(coef)
             reach = xs.dtype.type(self.config.fit_band_reach_m)
             spans.append((xs.min() - reach, xs.max() + reach))   # the curve where it has data (and reach m beyond)
-            heights.append(height_line(xs, xyz[..., 2][inl]))
-        dz = self.config.fit_band_dz
+            if dz > 0:
+                heights.append(height_line(xs, xyz[..., 2][inl]))
         return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m, heights if dz > 0 else None, dz)
 
     def _move_queue(self, scan: Scan, off_xyz: np.ndarray) -> None:

@@ -12,7 +12,6 @@ HDL-64E's columns resampled to the network's).
 """
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -44,11 +43,11 @@ def calibration_inputs(checkpoint: str | Path | None = None, data: str | Path | 
     checkpoint : RangeNet checkpoint (None: the shipped one); its float32 forward runs the scans
     data : data root holding pandaset/002 (None: $CURBNET_DATA, else ../shared/data)
     """
-    from ..io import load_sequence
+    from ..io import data_root, load_sequence
     from ..sim.generate import simulate
     from ..stages.ground import GroundConfig, GroundModeller
     from .predict import LabelPredictor
-    root = Path(data if data is not None else os.environ.get("CURBNET_DATA", "../shared/data"))
+    root = Path(data) if data is not None else data_root()
     seq = root / "pandaset" / "002"
     if not seq.is_dir():
         raise CurbnetInputError(seq, "no PandaSet 002 here: the int8 ranges are taken from its training frames")

@@ -82,12 +82,7 @@ def export(net: RangeNet, path: str | Path | None = None, digest: str | None = N
     model = onnx.load_from_string(buf.getvalue())
     entry = model.metadata_props.add()
     entry.key, entry.value = DIGEST_KEY, digest
-    data = model.SerializeToString()
-    if path is not None:
-        from ..io.atomic import atomic_path
-        with atomic_path(Path(path)) as tmp:
-            Path(tmp).write_bytes(data)
-    return data
+    return _written(model.SerializeToString(), path)
 
 
 def quantize(model: str | Path | bytes, inputs: list[np.ndarray], path: str | Path | None = None) -> bytes:
@@ -131,11 +126,15 @@ def quantize(model: str | Path | bytes, inputs: list[np.ndarray], path: str | Pa
         entry.key, entry.value = p.key, p.value
     entry = out.metadata_props.add()
     entry.key, entry.value = PRECISION_KEY, "int8"
-    data = out.SerializeToString()
+    return _written(out.SerializeToString(), path)
+
+
+def _written(data: bytes, path: str | Path | None) -> bytes:
+    """`data`, written atomically to `path` first if given (an export, `export` or `quantize`)."""
     if path is not None:
         from ..io.atomic import atomic_path
-        with atomic_path(Path(path)) as tmp_path:
-            Path(tmp_path).write_bytes(data)
+        with atomic_path(Path(path)) as tmp:
+            Path(tmp).write_bytes(data)
     return data
 
 

@@ -348,9 +348,10 @@ def curve_band(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, b
     k = len(coefs)
     c = np.asarray(coefs, dtype=np.float64).reshape(k, 3)
     s = np.asarray(spans, dtype=xyz.dtype).reshape(k, 2)
-    zl = (np.zeros((k, 2)) if heights is None or dz <= 0 else np.asarray(heights, dtype=np.float64).reshape(k, 2))
+    bounded = heights is not None and dz > 0
+    zl = np.asarray(heights, dtype=np.float64).reshape(k, 2) if bounded else np.zeros((k, 2))   # (k, 2) z0, z1
     return _curve_band(np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), c, s, float(band), zl,
-                       float(dz) if heights is not None else 0.0)
+                       float(dz) if bounded else 0.0)
 
 
 def curve_band_numpy(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float,
