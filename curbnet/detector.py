@@ -66,6 +66,8 @@ class DetectorConfig:
     memory_m: float = 0.075        # m, the curb points found in the last this many frames (moved by the ego
     memory_dz: float = 0.3         # m, motion) are curb too (stages.memory; 0: off; the fits never see them;
                                    # 5 / 0.075 chosen on 002 00-44 and the simulated tuning seeds)
+    memory_remembers: str = "curb" # what the memory adds each frame: "curb", every curb cell found; "found", the
+                                   # crossings', face runs' and fit band's cells, not those only the strip marked
     threads: int = 2               # 2: the column search runs beside the ring search, the road angles beside
                                    # the features' last steps, the memory's search beside the fits
                                    # (curbnet.worker; the same outputs, bit for bit); 1: in line
@@ -76,6 +78,8 @@ class DetectorConfig:
         require_non_negative(self, "detector", "fit_band_m", "fit_band_reach_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
                              "memory_frames")
         require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
+        require(self.memory_remembers in ("curb", "found"), "detector",
+                f"memory_remembers is 'curb' or 'found', got {self.memory_remembers!r}")
         require(self.threads in (1, 2), "detector", f"threads is 1 or 2, got {self.threads}")
 
 
@@ -305,14 +309,16 @@ class CurbDetector:
             img[foot] = sel[cur]
             fits[side], inliers[side] = coef, img
             fit_cov[side] = fit_covariance(pts[mask, :2], inl, cfg.fitting, wts[mask]) if np.isfinite(coef).all() else None
-        if cfg.fit_band_m > 0:
-            curb = curb | self._near_fits(scan.xyz, on_road, fits, inliers)
+        band = self._near_fits(scan.xyz, on_road, fits, inliers) if cfg.fit_band_m > 0 else None   # (H, W) bool
+        if band is not None:
+            curb = curb | band
         lap("fitting")
 
         if remembered is not None:
             # This frame's own finds are remembered, never what the memory marks (stages.memory).
             marked = remembered() & ~curb
-            self.memory.add(cell_points(scan.xyz, curb))
+            kept = curb if cfg.memory_remembers == "curb" else feat.found | (band if band is not None else False)
+            self.memory.add(cell_points(scan.xyz, kept))
             curb = curb | marked
         lap("memory")
 

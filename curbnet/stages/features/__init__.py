@@ -42,6 +42,7 @@ class CurbFeatures(NamedTuple):
     cross_rising: np.ndarray  # (P,) bool, the crossing rises away from the ego (its feet are in `foot`)
     cross_cells: np.ndarray   # (K,) int64 flat (H*W) cells of the kept crossings...
     cross_of: np.ndarray      # (K,) int64 ...and the crossing (0..P-1) each belongs to
+    found: np.ndarray | None = None   # (H, W) bool, `curb` before the strip: the crossings' and face runs' cells
 
 
 def limit_scale(score: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
@@ -118,7 +119,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
             then()
         z2, zi = np.zeros((0, 2)), np.zeros(0, np.int64)
         return CurbFeatures(np.zeros((h_all, w), bool), np.zeros((h_all, w), bool), np.zeros((h_all, w), bool),
-                            z2, np.zeros(0, bool), zi, zi)
+                            z2, np.zeros(0, bool), zi, zi, np.zeros((h_all, w), bool))
     # The limit factor is read at the lines' entries only (on-road cells; 002: 14k of 87k cells),
     # so each pass computes it (`limit_scale`) at its own: the same cells in another order, the
     # same values. The column pass on the second thread then starts without waiting for the ring
@@ -235,6 +236,8 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     # The strip along the feet, and along the faces a ring ran along (a curb's lower face, as the
     # crossings' lower-face cells in `low`), which stay out of the fits' inputs.
     seeds = np.unique(np.concatenate([cells[ok & fit], face_cells]))             # (F,) sub cells, ascending
+    found = np.zeros((h_all, w), dtype=bool)
+    found[rows] = img.reshape(h, w)
     img = spread_cells(sub_xyz, sub, img.reshape(h, w), None, cfg, seeds).reshape(-1)
     low_ring[cells[ok & fit & from_ring]] = True
     out, foot, foot_ring = (np.zeros((h_all, w), dtype=bool) for _ in range(3))
@@ -243,4 +246,4 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     new = np.cumsum(keep) - 1
     if then is not None and pool is None:
         then()
-    return CurbFeatures(out, foot, foot_ring, xy[keep], rising[keep], cells[ok] + r0 * w, new[of[ok]])
+    return CurbFeatures(out, foot, foot_ring, xy[keep], rising[keep], cells[ok] + r0 * w, new[of[ok]], found)
