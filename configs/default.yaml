@@ -184,5 +184,5 @@ support_points: 3  # ...at least this many
 memory_frames: 5  # frames, the on-road cells near the curb points found in the last this many frames (moved by the ego motion) are curb too (stages/memory.py; 0: off)
 memory_m: 0.075  # m, ...within this (XY)...
 memory_dz: 0.3  # m, ...and this height of one
-memory_remembers: curb  # what the memory adds each frame: curb, every curb cell found; found, the crossings', face runs' and fit band's cells, not those only the strip marked
+memory_remembers: curb  # what the memory adds each frame: curb, every curb cell found; found, the crossings', face runs' and fit band's cells, not those only the strip marked; fitted, those and the strip's marks within fit_band_m + spread_m of a fit (both measured, not kept: docs/results.md)
 threads: 2  # 2: the column search beside the ring search, the road angles beside the features' last steps, the memory's search beside the fits (curbnet/worker.py; the same outputs); 1: in line

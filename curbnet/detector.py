@@ -67,7 +67,8 @@ class DetectorConfig:
     memory_dz: float = 0.3         # m, motion) are curb too (stages.memory; 0: off; the fits never see them;
                                    # 5 / 0.075 chosen on 002 00-44 and the simulated tuning seeds)
     memory_remembers: str = "curb" # what the memory adds each frame: "curb", every curb cell found; "found", the
-                                   # crossings', face runs' and fit band's cells, not those only the strip marked
+                                   # crossings', face runs' and fit band's cells, not those only the strip marked;
+                                   # "fitted", those and the strip's marks within fit_band_m + spread_m of a fit
     threads: int = 2               # 2: the column search runs beside the ring search, the road angles beside
                                    # the features' last steps, the memory's search beside the fits
                                    # (curbnet.worker; the same outputs, bit for bit); 1: in line
@@ -78,8 +79,8 @@ class DetectorConfig:
         require_non_negative(self, "detector", "fit_band_m", "fit_band_reach_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
                              "memory_frames")
         require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
-        require(self.memory_remembers in ("curb", "found"), "detector",
-                f"memory_remembers is 'curb' or 'found', got {self.memory_remembers!r}")
+        require(self.memory_remembers in ("curb", "found", "fitted"), "detector",
+                f"memory_remembers is 'curb', 'found' or 'fitted', got {self.memory_remembers!r}")
         require(self.threads in (1, 2), "detector", f"threads is 1 or 2, got {self.threads}")
 
 
@@ -309,7 +310,8 @@ class CurbDetector:
             img[foot] = sel[cur]
             fits[side], inliers[side] = coef, img
             fit_cov[side] = fit_covariance(pts[mask, :2], inl, cfg.fitting, wts[mask]) if np.isfinite(coef).all() else None
-        band = self._near_fits(scan.xyz, on_road, fits, inliers) if cfg.fit_band_m > 0 else None   # (H, W) bool
+        bands = self._bands(scan.xyz, fits, inliers)
+        band = self._near_fits(scan.xyz, on_road, bands) if cfg.fit_band_m > 0 else None   # (H, W) bool
         if band is not None:
             curb = curb | band
         lap("fitting")
@@ -318,6 +320,11 @@ class CurbDetector:
             # This frame's own finds are remembered, never what the memory marks (stages.memory).
             marked = remembered() & ~curb
             kept = curb if cfg.memory_remembers == "curb" else feat.found | (band if band is not None else False)
+            if cfg.memory_remembers == "fitted":   # ...and the strip's marks beside a fit (its reach beyond the band)
+                rest = np.flatnonzero((curb & ~kept).reshape(-1))          # (n,) flat cells, a few thousand
+                near = self._near_fits(scan.xyz.reshape(-1, 3)[rest][None], np.ones((1, rest.size), bool), bands,
+                                       cfg.fit_band_m + cfg.features.spread_m)[0]
+                kept.reshape(-1)[rest[near]] = True                        # kept is a new array here
             self.memory.add(cell_points(scan.xyz, kept))
             curb = curb | marked
         lap("memory")
@@ -346,9 +353,10 @@ class CurbDetector:
                           left_conf=conf["left"], right_conf=conf["right"], segments=segments, road_angles=angles,
                           n_ahead=n_ahead, n_behind=n_behind, tracking=state, timings=tm)
 
-    def _near_fits(self, xyz: np.ndarray, on_road: np.ndarray, fits: dict, inliers: dict) -> np.ndarray:
-        """(H, W) bool on-road cells within fit_band_m of a side's fit, inside its inliers' x span
-        widened by fit_band_reach_m, and within fit_band_dz of the inliers' height line.
+    def _bands(self, xyz: np.ndarray, fits: dict, inliers: dict) -> tuple[list, list, list | None]:
+        """The fit band of each side with a fit and inliers in this frame: (a, b, c), its x range (the
+        inliers' span widened by fit_band_reach_m) and, with fit_band_dz, the inliers' height line
+        (`curve_band`'s coefs, spans, heights; heights None without fit_band_dz).
 
         Near the ego the rings run along the curb, so no ring shows a step there; the fit found
         from the crossings farther out still says where the curb is.
@@ -365,7 +373,14 @@ class CurbDetector:
             spans.append((xs.min() - reach, xs.max() + reach))   # the curve where it has data (and reach m beyond)
             if dz > 0:
                 heights.append(height_line(xs, xyz[..., 2][inl]))
-        return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m, heights if dz > 0 else None, dz)
+        return coefs, spans, heights if dz > 0 else None
+
+    def _near_fits(self, xyz: np.ndarray, on_road: np.ndarray, bands: tuple, width: float | None = None) -> np.ndarray:
+        """(H, W) bool on-road cells within fit_band_m (or width, m) of a side's fit, inside its band's
+        x range and within fit_band_dz of the inliers' height line (bands: `_bands`)."""
+        coefs, spans, heights = bands
+        return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m if width is None else width,
+                          heights, self.config.fit_band_dz)
 
     def _move_queue(self, scan: Scan, off_xyz: np.ndarray) -> None:
         """Bring the queued candidates into this frame by the ego motion (ICP, or poses)."""

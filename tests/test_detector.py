@@ -374,7 +374,7 @@ def test_fit_band_reaches_beyond_the_inliers_and_keeps_to_their_height():
     masks = {"left": np.zeros_like(inliers), "right": inliers}
     for reach in (0.0, 5.0):
         det = CurbDetector(dc_replace(DetectorConfig(), fit_band_reach_m=reach))
-        band = det._near_fits(xyz, on_road, fits, masks)
+        band = det._near_fits(xyz, on_road, det._bands(xyz, fits, masks))
         inside = (x >= 5.0 - reach - 1e-4) & (x <= 15.0 + reach + 1e-4)
         assert np.array_equal(band[0], inside) and np.array_equal(band[1], inside)
         assert not band[2].any()                                        # 0.9 m above the feet

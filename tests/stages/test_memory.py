@@ -78,13 +78,14 @@ def test_the_detector_marks_what_it_found_before_and_its_fits_do_not_change():
 
 def test_the_memory_can_remember_what_was_found_without_the_strip():
     """memory_remembers="found": this frame's crossings, face runs and fit band go into the memory,
-    not the cells only the strip marked; "curb" (the default) remembers every curb cell."""
+    not the cells only the strip marked; "fitted": those and the strip's marks beside a fit;
+    "curb" (the default) remembers every curb cell."""
     from dataclasses import replace
     from curbnet import config as config_mod
     from curbnet.errors import CurbnetInputError
 
     def memories(cfg):
-        dets = {k: CurbDetector(replace(cfg, memory_remembers=k)) for k in ("curb", "found")}
+        dets = {k: CurbDetector(replace(cfg, memory_remembers=k)) for k in ("curb", "found", "fitted")}
         for scan in straight_sequence(3, noise=0.01):
             res = {k: d.process(scan) for k, d in dets.items()}
             yield scan, res, {k: d.memory.points() for k, d in dets.items()}
@@ -95,9 +96,13 @@ def test_the_memory_can_remember_what_was_found_without_the_strip():
             assert np.array_equal(mem["curb"], scan.xyz[res["curb"].curb].astype(np.float64))
             assert 0 < len(mem["found"]) < len(mem["curb"])          # the strip's marks are not in it
             assert np.isin(mem["found"].view("f8,f8,f8"), mem["curb"].view("f8,f8,f8")).all()
+            # "fitted" adds the strip's marks beside a fit: more than "found", within "curb".
+            assert len(mem["found"]) < len(mem["fitted"]) <= len(mem["curb"])
+            assert np.isin(mem["found"].view("f8,f8,f8"), mem["fitted"].view("f8,f8,f8")).all()
+            assert np.isin(mem["fitted"].view("f8,f8,f8"), mem["curb"].view("f8,f8,f8")).all()
     no_strip = DetectorConfig(memory_frames=3, features=replace(DetectorConfig().features, spread_m=0.0))
     for scan, res, mem in memories(no_strip):    # without the strip both remember the same
-        assert np.array_equal(mem["curb"], mem["found"])
+        assert np.array_equal(mem["curb"], mem["found"]) and np.array_equal(mem["curb"], mem["fitted"])
     try:
         config_mod.from_dict(DetectorConfig, {"memory_remembers": "all"}, "test")
     except CurbnetInputError as err:
