@@ -177,6 +177,7 @@ queue_hold_m: 1.0  # m, has moved at most this far since them (a stop: the curb 
 max_gap_s: 0.15  # s, a longer time step between frames resets queue and tracker
 fit_band_m: 0.15  # m, on-road cells this close (in y) to a fitted curb, within its inliers' x span, are curb too (rings running along a curb; 0: off)
 fit_band_reach_m: 5.0  # m, ...and up to this far beyond that span: a ring grazing the curb's foot beside the ego crosses no step, so no inlier lies there (0: the span only)
+fit_band_open_m: 0.0  # m, ...but not where the point this far past the curb line, away from the ego, lies on drivable ground (a 0.3 m square holding a drivable cell): a cross street's mouth, a driveway, a lot (0: off)
 fit_band_dz: 0.3  # m, ...and within this of the height line z(x) of the fit's inliers (a barrier or wall standing on the curb line is no curb; 0: any height)
 column_fit_weight: 0.2  # 1, weight of a foot found along a column (across the rings) in the fits
 support_m: 0.15  # m, a tracked side without a fit is supported by this frame's candidates this close to its predicted curve...

@@ -18,7 +18,7 @@ from .errors import CurbnetInputError
 from .heap import retain_freed_memory
 from .stages.features import FeatureConfig, curb_features
 from .classes import GROUND, SIDEWALK
-from .stages.fitting import FitConfig, curve_band, fit_covariance, height_line, innermost, left_of, ransac_quadratic
+from .stages.fitting import FitConfig, curve_band, open_beyond, fit_covariance, height_line, innermost, left_of, ransac_quadratic
 from .stages.memory import CurbMemory, near_points
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
@@ -56,6 +56,9 @@ class DetectorConfig:
     fit_band_reach_m: float = 5.0  # m, ...and up to this far beyond that span: a ring grazing the curb's foot
                                    # beside the ego crosses no step, so no inlier lies there (0: the span only;
                                    # docs/results.md, "The fit band beyond its inliers")
+    fit_band_open_m: float = 0.0   # m, ...but not where the point this far past the curb line, away from the ego,
+                                   # lies on drivable ground (a 0.3 m square holding a drivable cell): a cross
+                                   # street's mouth, a driveway, a lot (0: off; stages.fitting.open_beyond)
     fit_band_dz: float = 0.3       # m, ...and within this of the height line z(x) of the fit's inliers (a
                                    # barrier or wall standing on the curb line is no curb; 0: any height;
                                    # docs/results.md, "The fit band held to the fit's height")
@@ -76,7 +79,7 @@ class DetectorConfig:
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
         require(self.queue_hold_frames >= self.queue_frames, "detector", "queue_hold_frames >= queue_frames")
-        require_non_negative(self, "detector", "fit_band_m", "fit_band_reach_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
+        require_non_negative(self, "detector", "fit_band_m", "fit_band_reach_m", "fit_band_open_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
                              "memory_frames")
         require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
         require(self.memory_remembers in ("curb", "found", "fitted"), "detector",
@@ -312,6 +315,8 @@ class CurbDetector:
             fit_cov[side] = fit_covariance(pts[mask, :2], inl, cfg.fitting, wts[mask]) if np.isfinite(coef).all() else None
         bands = self._bands(scan.xyz, fits, inliers)
         band = self._near_fits(scan.xyz, on_road, bands) if cfg.fit_band_m > 0 else None   # (H, W) bool
+        if band is not None and cfg.fit_band_open_m > 0:   # the road goes on past the line: no curb there
+            band &= ~open_beyond(scan.xyz, band & ~curb, drivable, bands[0], cfg.fit_band_open_m)
         if band is not None:
             curb = curb | band
         lap("fitting")

@@ -334,6 +334,40 @@ def height_line(x: np.ndarray, z: np.ndarray) -> np.ndarray:
     return np.array([zm - z1 * xm, z1])
 
 
+def open_beyond(xyz: np.ndarray, band: np.ndarray, drivable: np.ndarray, coefs: list, beyond_m: float,
+                square_m: float = 0.3) -> np.ndarray:
+    """(H, W) bool, the band cells where the road goes on beyond the curb line.
+
+    xyz (H, W, 3) float32 m, sensor frame; band, drivable (H, W) bool; coefs: (3,) (a, b, c) of the
+    fits (each band cell belongs to the one nearest it in y). A cell is open when the point beyond_m
+    past its fit's curve, away from the ego (the side of y the curve lies on), falls in a square_m
+    square of the XY plane that holds a drivable cell: a cross street's mouth, a driveway, a lot.
+    Beside a curb that square is its raised side, which no split calls drivable.
+    """
+    out = np.zeros(band.shape, dtype=bool)
+    cells = np.flatnonzero(band)                                         # (n,) flat cells
+    if cells.size == 0 or not coefs:
+        return out
+    flat = xyz.reshape(-1, 3)
+    x = flat[cells, 0].astype(np.float64)                                # (n,) m
+    y = flat[cells, 1].astype(np.float64)
+    curves = np.stack([np.polyval(c, x) for c in coefs])                 # (k, n) m, each fit's y at the cells' x
+    line = curves[np.argmin(np.abs(curves - y), axis=0), np.arange(cells.size)]   # (n,) m, the nearest fit's y
+    far_y = line + np.where(line >= 0, beyond_m, -beyond_m)              # (n,) m, past the line, away from the ego
+    road = flat[drivable.reshape(-1)]                                    # (m, 3) m, the drivable points
+    if road.shape[0] == 0:
+        return out
+    # The drivable points binned into squares (one int64 key per square), and the cells' far points looked up.
+    lo = np.floor(min(road[:, 0].min(), x.min()) / square_m) - 1, np.floor(min(road[:, 1].min(), far_y.min()) / square_m) - 1
+    span = int(np.floor(max(road[:, 1].max(), far_y.max()) / square_m) - lo[1]) + 2
+    def key(px, py):
+        return ((np.floor(px / square_m) - lo[0]) * span + (np.floor(py / square_m) - lo[1])).astype(np.int64)
+    squares = np.unique(key(road[:, 0].astype(np.float64), road[:, 1].astype(np.float64)))
+    hit = np.isin(key(x, far_y), squares, assume_unique=False)
+    out.reshape(-1)[cells[hit]] = True
+    return out
+
+
 def curve_band(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float,
                heights: list | None = None, dz: float = 0.0) -> np.ndarray:
     """(H, W) bool, on-road cells within band (m, in y) of a fitted curve inside its x span.

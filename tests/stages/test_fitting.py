@@ -193,3 +193,26 @@ def test_the_refit_and_covariance_equal_their_design_matrix_references(priors, s
     one = np.full(5, 3.0)
     assert np.allclose(_refit(one, np.full(5, 2.0), np.ones(5), FitConfig(curvature_std=0, slope_std=0)),
                        _refit_reference(one, np.full(5, 2.0), np.ones(5), FitConfig(curvature_std=0, slope_std=0)))
+
+
+def test_open_beyond_marks_band_cells_where_the_road_goes_on_past_the_line():
+    # stages.fitting.open_beyond: a band cell is open where the point 0.6 m past its fit, away from
+    # the ego, lies in a square holding drivable ground (a mouth); not where that is a sidewalk.
+    from curbnet.stages.fitting import open_beyond
+    x = np.arange(-10.0, 10.0, 0.1, dtype=np.float32)                 # m, every 0.1 m
+    xyz = np.zeros((3, x.size, 3), np.float32)
+    xyz[..., 0] = x
+    xyz[0, :, 1] = -4.0                                                 # the band cells on the right fit y = -4
+    xyz[1, :, 1] = -4.7                                                 # 0.7 m past it (away from the ego)...
+    xyz[2, :, 1] = 4.0                                                  # and the left fit's band, y = 4
+    band = np.zeros(xyz.shape[:2], bool)
+    band[0] = band[2] = True
+    drivable = np.zeros_like(band)
+    mouth = (x > -3.0) & (x < 3.0)
+    drivable[1, mouth] = True                                           # ...is road only in the mouth
+    fits = [np.array([0.0, 0.0, 4.0]), np.array([0.0, 0.0, -4.0])]
+    out = open_beyond(xyz, band, drivable, fits, 0.6)
+    inner = (x > -2.7) & (x < 2.7)                                      # clear of the squares at the mouth's ends
+    assert out[0, inner].all() and not out[0, (x < -3.5) | (x > 3.5)].any()
+    assert not out[2].any() and not out[1].any()                        # the left band: nothing drivable past it
+    assert not open_beyond(xyz, band, np.zeros_like(band), fits, 0.6).any()
