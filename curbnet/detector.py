@@ -18,7 +18,8 @@ from .errors import CurbnetInputError
 from .heap import retain_freed_memory
 from .stages.features import FeatureConfig, curb_features
 from .classes import GROUND, SIDEWALK
-from .stages.fitting import FitConfig, curve_band, open_beyond, fit_covariance, height_line, innermost, left_of, ransac_quadratic
+from .stages.fitting import (FitConfig, curve_band, fit_covariance, height_line, innermost, left_of, open_beyond,
+                             ransac_quadratic)
 from .stages.memory import CurbMemory, near_points
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
@@ -79,8 +80,8 @@ class DetectorConfig:
     def check(self) -> None:
         require(self.queue_frames >= 1 and self.max_gap_s > 0, "detector", "queue_frames >= 1, max_gap_s > 0 s")
         require(self.queue_hold_frames >= self.queue_frames, "detector", "queue_hold_frames >= queue_frames")
-        require_non_negative(self, "detector", "fit_band_m", "fit_band_reach_m", "fit_band_open_m", "fit_band_dz", "support_m", "support_points", "queue_hold_m",
-                             "memory_frames")
+        require_non_negative(self, "detector", "fit_band_m", "fit_band_reach_m", "fit_band_open_m", "fit_band_dz",
+                             "support_m", "support_points", "queue_hold_m", "memory_frames")
         require(self.memory_m > 0 and self.memory_dz > 0, "detector", "memory_m > 0 m and memory_dz > 0 m")
         require(self.memory_remembers in ("curb", "found", "fitted"), "detector",
                 f"memory_remembers is 'curb', 'found' or 'fitted', got {self.memory_remembers!r}")
@@ -313,7 +314,9 @@ class CurbDetector:
             img[foot] = sel[cur]
             fits[side], inliers[side] = coef, img
             fit_cov[side] = fit_covariance(pts[mask, :2], inl, cfg.fitting, wts[mask]) if np.isfinite(coef).all() else None
-        bands = self._bands(scan.xyz, fits, inliers)
+        # The sides' bands (curves, x ranges, height lines): for the fit band and the "fitted" memory.
+        bands = (self._bands(scan.xyz, fits, inliers)
+                 if cfg.fit_band_m > 0 or (remembered is not None and cfg.memory_remembers == "fitted") else None)
         band = self._near_fits(scan.xyz, on_road, bands) if cfg.fit_band_m > 0 else None   # (H, W) bool
         if band is not None and cfg.fit_band_open_m > 0:   # the road goes on past the line: no curb there
             band &= ~open_beyond(scan.xyz, band & ~curb, drivable, bands[0], cfg.fit_band_open_m)

@@ -68,7 +68,8 @@ def ablations(cfg: DetectorConfig) -> dict[str, DetectorConfig]:
 def count(det, frames: list, parts: dict | None = None) -> dict[str, tuple[int, int, dict[str, int], np.ndarray]]:
     """Per part: (TP, FP, FP cells per true class name, FP cells per distance bin (5,)) of the
     detector's curb against the truth. frames: (scan, truth (H, W) bool) in time order; parts:
-    {name: (first, stop)} frame numbers (default PARTS), or None keys everything under "all"."""
+    {name: (first, stop)} frame numbers (scan names, or the frame's index where a name is not a
+    number; default PARTS); frames in no part are not run."""
     parts = PARTS if parts is None else parts
     out = {k: [0, 0, {}, np.zeros(len(DIST_EDGES_M) + 1, np.int64)] for k in parts}
     det.reset()
@@ -121,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.sim is not None:
         from curbnet.runner import make_detector
         frames, parts = simulated_frames(a.sim, a.sensor, a.variation)
-        report({name: count(make_detector(a.labels, c, None, 1), frames, parts) for name, c in ablations(cfg).items()})
+        report((name, count(make_detector(a.labels, c, None, 1), frames, parts)) for name, c in ablations(cfg).items())
         return 0
     seq_dir = (a.data or data_root()) / "pandaset" / "002"
     if not (seq_dir / "lidar").is_dir():
@@ -134,15 +135,17 @@ def main(argv: list[str] | None = None) -> int:
             kept.append((scan, t))                  # the detector never runs on the test frames here
     frames = [(scan, truth.mark(scan, t)) for scan, t in kept]
     predictor = LabelPredictor.from_checkpoint()    # one CNN for every ablation (their CNN inputs agree)
-    report({name: count(HybridDetector(c, predictor=predictor), frames) for name, c in ablations(cfg).items()})
+    report((name, count(HybridDetector(c, predictor=predictor), frames)) for name, c in ablations(cfg).items())
     return 0
 
 
-def report(results: dict) -> None:
-    """Print each ablation's counts per part, and what each source adds against the first."""
-    base = next(iter(results.values()))
+def report(results) -> None:
+    """Print each ablation's counts per part as it comes ((name, `count` result) pairs, the
+    configured detector first), and what each source adds against the first."""
+    base = None
     bins = ["<=0.15"] + [f"{a}-{b}" for a, b in zip(DIST_EDGES_M, DIST_EDGES_M[1:])] + [f">{DIST_EDGES_M[-1]}"]
-    for name, res in results.items():
+    for name, res in results:
+        base = base or res
         for part, (tp, fp, cls, dist) in res.items():
             top = ", ".join(f"{k} {v}" for k, v in sorted(cls.items(), key=lambda kv: -kv[1])[:3])
             delta = "" if res is base else f"   (source adds TP {base[part][0] - tp:+d}, FP {base[part][1] - fp:+d})"

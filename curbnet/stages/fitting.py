@@ -363,7 +363,7 @@ def open_beyond(xyz: np.ndarray, band: np.ndarray, drivable: np.ndarray, coefs: 
     def key(px, py):
         return ((np.floor(px / square_m) - lo[0]) * span + (np.floor(py / square_m) - lo[1])).astype(np.int64)
     squares = np.unique(key(road[:, 0].astype(np.float64), road[:, 1].astype(np.float64)))
-    hit = np.isin(key(x, far_y), squares, assume_unique=False)
+    hit = np.isin(key(x, far_y), squares)
     out.reshape(-1)[cells[hit]] = True
     return out
 
