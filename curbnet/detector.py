@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
+from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -126,14 +127,14 @@ def fit_weights(score: np.ndarray, floor: float) -> np.ndarray:
 
 
 def foot_weights(feat, column_weight: float) -> np.ndarray:
-    """(H*W,) float, each foot cell's weight in the fits: every crossing of a curb counts once.
+    """(F,) float, the weight in the fits of each foot cell (feat.foot's, in flat order): every
+    crossing of a curb counts once.
 
     A ring grazing a curb beside the ego leaves a hundred foot points on one short stretch, a
     ring crossing it 20 m ahead two or three: by point count the first decides the fit's angle
     alone. So a crossing's foot cells share one unit of weight; feet found along columns (up to a
     ring gap from the bottom edge) weigh column_weight.
     """
-    out = np.zeros(feat.foot.size)
     cells, of = feat.cross_cells, feat.cross_of                          # (K,) flat cells, crossing
     fit = feat.foot.reshape(-1)[cells]
     n = np.bincount(of[fit], minlength=feat.cross_xy.shape[0])           # (P,) foot cells per crossing
@@ -149,8 +150,11 @@ def foot_weights(feat, column_weight: float) -> np.ndarray:
         _, inv, cnt = np.unique(key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1], return_inverse=True,
                                 return_counts=True)
         share[col] *= column_weight / cnt[inv]
-    out[cells[fit]] = share[of[fit]]
-    return out
+    # A cell of two crossings takes the later one's share (as a fancy assignment into an image
+    # would); every foot cell is a crossing's, so the unique cells are the foot cells, ascending.
+    at = cells[fit]                                                      # (F,) flat foot cells, may repeat
+    _, last = np.unique(at[::-1], return_index=True)                     # first from the end: the last
+    return share[of[fit][at.size - 1 - last]]
 
 
 class CurbDetector:
@@ -225,7 +229,7 @@ class CurbDetector:
                 self.reset()
         self.prev_time = scan.timestamp
 
-        roi = roi_mask(scan.xyz, scan.valid, cfg.roi)                     # (H, W) bool
+        roi = roi_mask(scan.xyz, scan.valid, cfg.roi, pool)               # (H, W) bool
         lap("roi")
         from_labels = split is None and labels is not None
         if split is not None:
@@ -280,7 +284,9 @@ class CurbDetector:
 
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
         cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
-        cand_w = foot_weights(feat, cfg.column_fit_weight)[foot.reshape(-1)]             # (M,)
+        cand_w = foot_weights(feat, cfg.column_fit_weight)                                # (M,)
+        if cand_w.size != cand_xyz.shape[0]:   # every foot cell is a crossing's (curb_features)
+            raise RuntimeError(f"{cand_w.size} foot weights for {cand_xyz.shape[0]} foot cells")
         if curb_score is not None:   # evidence: weights normalized per frame (fit_weights)
             cand_w = cand_w * fit_weights(np.asarray(curb_score)[foot], cfg.features.score_weight_floor)
         self.queue.add(cand_xyz, cand_w)
@@ -317,7 +323,7 @@ class CurbDetector:
         # The sides' bands (curves, x ranges, height lines): for the fit band and the "fitted" memory.
         bands = (self._bands(scan.xyz, fits, inliers)
                  if cfg.fit_band_m > 0 or (remembered is not None and cfg.memory_remembers == "fitted") else None)
-        band = self._near_fits(scan.xyz, on_road, bands) if cfg.fit_band_m > 0 else None   # (H, W) bool
+        band = self._near_fits(scan.xyz, on_road, bands, pool=pool) if cfg.fit_band_m > 0 else None   # (H, W) bool
         if band is not None and cfg.fit_band_open_m > 0:   # the road goes on past the line: no curb there
             band &= ~open_beyond(scan.xyz, band & ~curb, drivable, bands[0], cfg.fit_band_open_m)
         if band is not None:
@@ -383,12 +389,14 @@ class CurbDetector:
                 heights.append(height_line(xs, xyz[..., 2][inl]))
         return coefs, spans, heights if dz > 0 else None
 
-    def _near_fits(self, xyz: np.ndarray, on_road: np.ndarray, bands: tuple, width: float | None = None) -> np.ndarray:
+    def _near_fits(self, xyz: np.ndarray, on_road: np.ndarray, bands: tuple, width: float | None = None,
+                   pool: Executor | None = None) -> np.ndarray:
         """(H, W) bool on-road cells within fit_band_m (or width, m) of a side's fit, inside its band's
-        x range and within fit_band_dz of the inliers' height line (bands: `_bands`)."""
+        x range and within fit_band_dz of the inliers' height line (bands: `_bands`; pool: a free
+        worker for half the rows)."""
         coefs, spans, heights = bands
         return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m if width is None else width,
-                          heights, self.config.fit_band_dz)
+                          heights, self.config.fit_band_dz, pool)
 
     def _move_queue(self, scan: Scan, off_xyz: np.ndarray) -> None:
         """Bring the queued candidates into this frame by the ego motion (ICP, or poses)."""

@@ -92,3 +92,14 @@ def columns_from_fit(fit: np.ndarray, u: np.ndarray, within: np.ndarray, spin: f
             c = np.floor(u[k])
         col[k] = np.int64(c) % width                  # c is integral: the floor modulo of np.mod
     return col
+
+
+@njit(cache=True, nogil=True)
+def cells_to_points(flat: np.ndarray, cell: np.ndarray, has_cell: np.ndarray, fill: np.ndarray, out: np.ndarray) -> None:
+    """out[i] = flat[cell[i]] where has_cell[i], else fill (a 0-d array of out's dtype): Scan.to_points
+    of a per-cell (H, W) array, as out[has_cell] = flat[cell[has_cell]] after np.full.
+
+    flat (H*W,); cell (N,) int64 flat cells; has_cell (N,) bool; out (N,)."""
+    f = fill[()]
+    for i in range(cell.shape[0]):
+        out[i] = flat[cell[i]] if has_cell[i] else f

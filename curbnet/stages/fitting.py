@@ -6,12 +6,15 @@ CNN curb score) weight the inlier count and the final least-squares refit.
 """
 from __future__ import annotations
 
+import math
+from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from ..config import require, require_non_negative, require_positive
+from ..worker import in_halves
 
 NO_FIT = np.full(3, np.nan)
 
@@ -63,11 +66,40 @@ def innermost(xy: np.ndarray, cfg: FitConfig) -> np.ndarray:
     """
     if cfg.inner_keep <= 0 or xy.shape[0] == 0:
         return np.ones(xy.shape[0], dtype=bool)
+    # One compiled pass over the bins (np.minimum.at took 0.2 ms a side on the SemanticKITTI
+    # frame's 3k queued points); `innermost_numpy` is its reference, to the bit.
+    x, y = xy[:, 0], xy[:, 1]
+    return _innermost_kernel(x, y, x.dtype.type(x.min()), x.dtype.type(cfg.inner_bin), float(cfg.inner_keep))
+
+
+def innermost_numpy(xy: np.ndarray, cfg: FitConfig) -> np.ndarray:
+    """`innermost` in NumPy (the tests' reference)."""
+    if cfg.inner_keep <= 0 or xy.shape[0] == 0:
+        return np.ones(xy.shape[0], dtype=bool)
     b = np.floor((xy[:, 0] - xy[:, 0].min()) / cfg.inner_bin).astype(np.int64)   # (N,) bin
     ay = np.abs(xy[:, 1])
     low = np.full(int(b.max()) + 1, np.inf)
     np.minimum.at(low, b, ay)
     return ay <= low[b] + cfg.inner_keep
+
+
+@njit(cache=True)
+def _innermost_kernel(x: np.ndarray, y: np.ndarray, x0, bin_m, keep_m) -> np.ndarray:
+    """innermost_numpy's test: bin k = floor((x - x0) / bin_m), kept where |y| <= min |y| of the bin + keep_m.
+    x, y (N,) m; x0 and bin_m in x's dtype, keep_m float64, so each operation rounds as NumPy's there."""
+    n = x.shape[0]
+    b = np.empty(n, dtype=np.int64)
+    top = 0
+    for i in range(n):
+        b[i] = np.int64(math.floor((x[i] - x0) / bin_m))
+        top = max(top, b[i])
+    low = np.full(top + 1, np.inf)
+    for i in range(n):
+        low[b[i]] = min(low[b[i]], abs(y[i]))
+    out = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        out[i] = abs(y[i]) <= low[b[i]] + keep_m
+    return out
 
 
 def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None = None,
@@ -369,7 +401,7 @@ def open_beyond(xyz: np.ndarray, band: np.ndarray, drivable: np.ndarray, coefs: 
 
 
 def curve_band(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float,
-               heights: list | None = None, dz: float = 0.0) -> np.ndarray:
+               heights: list | None = None, dz: float = 0.0, pool: Executor | None = None) -> np.ndarray:
     """(H, W) bool, on-road cells within band (m, in y) of a fitted curve inside its x span.
 
     xyz (H, W, 3) float32 metres, sensor frame; on_road (H, W) bool; coefs: (3,) float (a, b, c)
@@ -377,15 +409,20 @@ def curve_band(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, b
     heights: optional (2,) float (z0, z1) per curve, the line z = z0 + z1 x of its inliers (m,
     sensor frame); with dz > 0 a cell more than dz above or below it is not marked (a barrier
     or a wall standing on the curb line is no curb).
-    One compiled pass over the image (_curve_band); `curve_band_numpy` is its reference.
+    One compiled pass over the image (_curve_band; with pool, an executor with a free worker, in two
+    halves of the columns, one on it); `curve_band_numpy` is its reference.
     """
     k = len(coefs)
     c = np.asarray(coefs, dtype=np.float64).reshape(k, 3)
     s = np.asarray(spans, dtype=xyz.dtype).reshape(k, 2)
     bounded = heights is not None and dz > 0
     zl = np.asarray(heights, dtype=np.float64).reshape(k, 2) if bounded else np.zeros((k, 2))   # (k, 2) z0, z1
-    return _curve_band(np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), c, s, float(band), zl,
-                       float(dz) if bounded else 0.0)
+    out = np.zeros(on_road.shape, dtype=bool)
+    # In halves of the columns: both hold half the azimuths, so about half the road (halves of the
+    # rows do not: the near rows hold most of it).
+    in_halves(pool, 0, on_road.shape[1], _curve_band, np.ascontiguousarray(xyz), np.ascontiguousarray(on_road),
+              c, s, float(band), zl, float(dz) if bounded else 0.0, out)
+    return out
 
 
 def curve_band_numpy(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: list, band: float,
@@ -407,16 +444,16 @@ def curve_band_numpy(xyz: np.ndarray, on_road: np.ndarray, coefs: list, spans: l
     return out
 
 
-@njit(cache=True)
-def _curve_band(xyz, on_road, coefs, spans, band, heights, dz):
-    """np.polyval's Horner steps as NumPy runs them on a float32 x: y = 0 * x in float32, then
-    y = y x + c in float64 (a float64 coefficient promotes), |y_cell - y| in float64; with dz > 0,
-    |z_cell - (z0 + z1 x)| <= dz in float64 too."""
-    h, w = on_road.shape
-    out = np.zeros((h, w), dtype=np.bool_)
+@njit(cache=True, nogil=True)
+def _curve_band(xyz, on_road, coefs, spans, band, heights, dz, out, c0, c1):
+    """Marks columns c0..c1-1 of out (H, W) bool (False on entry). np.polyval's Horner steps as NumPy
+    runs them on a float32 x: y = 0 * x in float32, then y = y x + c in float64 (a float64
+    coefficient promotes), |y_cell - y| in float64; with dz > 0, |z_cell - (z0 + z1 x)| <= dz in
+    float64 too."""
+    h = on_road.shape[0]
     zero = np.zeros(1, dtype=xyz.dtype)[0]
     for r in range(h):
-        for col in range(w):
+        for col in range(c0, c1):
             if not on_road[r, col]:
                 continue
             x, y = xyz[r, col, 0], xyz[r, col, 1]
@@ -429,4 +466,3 @@ def _curve_band(xyz, on_road, coefs, spans, band, heights, dz):
                         v = v * np.float64(x) + coefs[k, j]
                     if abs(np.float64(y) - v) <= band:
                         out[r, col] = True
-    return out

@@ -11,6 +11,7 @@ road from the sidewalk for the road angles; ground the geometry supports on its 
 """
 from __future__ import annotations
 
+from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,7 @@ from numba import njit
 
 from ..classes import DRIVABLE_IDS, GROUND, ON_ROAD_IDS, SIDEWALK
 from ..config import require
+from ..worker import in_halves
 
 
 @dataclass
@@ -36,38 +38,42 @@ class RoiConfig:
         require(self.min_range >= 0, "roi", "min_range must be >= 0 m")
 
 
-def roi_mask(xyz: np.ndarray, valid: np.ndarray, cfg: RoiConfig) -> np.ndarray:
+def roi_mask(xyz: np.ndarray, valid: np.ndarray, cfg: RoiConfig, pool: Executor | None = None) -> np.ndarray:
     """Cells inside the ROI box.
 
     Parameters
     ----------
     xyz : (H, W, 3) float32 metres, sensor frame
     valid : (H, W) bool, a return in the cell
+    pool : optional executor with a free worker (`curbnet.worker.second_thread`): the rows in two
+        halves, one on it (the same bits)
 
     Returns
     -------
     (H, W) bool
     """
     xyz = np.ascontiguousarray(xyz)
+    valid = np.ascontiguousarray(valid, dtype=bool)
     f = xyz.dtype.type   # the box in the points' dtype, as NumPy compares a float32 array with a Python float
-    return roi_kernel(xyz, np.ascontiguousarray(valid, dtype=bool), f(cfg.x_min), f(cfg.x_max), f(cfg.y_min),
-                      f(cfg.y_max), f(cfg.z_min), f(cfg.z_max), f(cfg.min_range ** 2))
+    out = np.empty(valid.shape, dtype=bool)
+    in_halves(pool, 0, valid.shape[0], roi_kernel, xyz, valid, f(cfg.x_min), f(cfg.x_max), f(cfg.y_min),
+              f(cfg.y_max), f(cfg.z_min), f(cfg.z_max), f(cfg.min_range ** 2), out)
+    return out
 
 
-@njit(cache=True)
-def roi_kernel(xyz, valid, x_min, x_max, y_min, y_max, z_min, z_max, r2_min) -> np.ndarray:
-    """(H, W) bool, valid cells inside the box and at least min_range away, in one pass (float32 throughout):
+@njit(cache=True, nogil=True)
+def roi_kernel(xyz, valid, x_min, x_max, y_min, y_max, z_min, z_max, r2_min, out, r0, r1) -> None:
+    """Rows r0..r1-1 of out (H, W) bool: valid cells inside the box and at least min_range away, in
+    one pass (float32 throughout):
 
         x_min <= x <= x_max,  y_min <= y <= y_max,  z_min <= z <= z_max,  x^2 + y^2 >= min_range^2
     """
-    h, w = valid.shape
-    out = np.zeros((h, w), dtype=np.bool_)
-    for r in range(h):
+    w = valid.shape[1]
+    for r in range(r0, r1):
         for c in range(w):
             x, y, z = xyz[r, c, 0], xyz[r, c, 1], xyz[r, c, 2]
             out[r, c] = (valid[r, c] and x >= x_min and x <= x_max and y >= y_min and y <= y_max
                          and z >= z_min and z <= z_max and x * x + y * y >= r2_min)
-    return out
 
 
 def split_on_off(labels: np.ndarray, roi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -144,3 +144,26 @@ def test_a_plain_cloud_is_organized_as_before(monkeypatch):
     cloud = {"xyz": pts[:, :3], "intensity": pts[:, 3]}
     new, old = _both(monkeypatch, lambda: plain.organize_cloud(cloud, HDL64)[0])
     _same_scans(new, old)
+
+
+def test_cells_to_points_matches_the_numpy_gather():
+    # Scan.to_points of an (H, W) array runs the compiled gather; (H, W, k) arrays the NumPy one:
+    # both give every placed point its cell's value and the others `fill`, for bool, int and float.
+    from curbnet.scan import Scan
+    rng = np.random.default_rng(12)
+    h, w, n = 4, 30, 500
+    xyz = rng.normal(size=(h, w, 3)).astype(np.float32)
+    cell = rng.integers(0, h * w, n)
+    has = rng.random(n) < 0.8
+    cell[~has] = 10 ** 9                        # never read where a point has no cell
+    scan = Scan(xyz=xyz, intensity=np.zeros((h, w), np.float32), valid=np.ones((h, w), bool),
+                point_cell=np.where(has, cell, 0), point_has_cell=has)
+    scan.point_cell[~has] = 10 ** 9
+    for per_cell, fill in ((rng.random((h, w)) < 0.3, False), (rng.integers(0, 9, (h, w)).astype(np.uint8), 255),
+                           (rng.normal(size=(h, w)), np.nan)):
+        got = scan.to_points(per_cell, fill=fill)
+        want = np.full(n, fill, dtype=per_cell.dtype)
+        want[has] = per_cell.reshape(-1)[cell[has]]
+        assert got.dtype == per_cell.dtype and np.array_equal(got, want, equal_nan=True)
+    stacked = scan.to_points(np.stack([per_cell, per_cell], axis=-1), fill=np.nan)   # (H, W, 2): NumPy's path
+    assert stacked.shape == (n, 2) and np.array_equal(stacked[:, 0], got, equal_nan=True)

@@ -102,6 +102,7 @@ def test_curve_band_matches_numpy_polyval():
     # The compiled band around the fits (detector._near_fits) marks what np.polyval on the span's
     # float32 cells marked, to the bit: cells placed on the band's edges, spans cut, one or two curves.
     from curbnet.stages.fitting import curve_band, curve_band_numpy
+    from curbnet.worker import second_thread
     rng = np.random.default_rng(21)
     xyz = rng.uniform(-30, 30, (32, 200, 3)).astype(np.float32)
     coefs = [np.array([0.002, -0.05, 4.0]), np.array([-0.001, 0.1, -3.5])]
@@ -115,6 +116,8 @@ def test_curve_band_matches_numpy_polyval():
         got = curve_band(xyz, on_road, coefs[:k], spans[:k], 0.15)
         want = curve_band_numpy(xyz, on_road, coefs[:k], spans[:k], 0.15)
         assert np.array_equal(got, want) and (k == 0 or got.sum() > 50)
+        # in two halves of the columns, one on the worker thread: the same bits
+        assert np.array_equal(curve_band(xyz, on_road, coefs[:k], spans[:k], 0.15, pool=second_thread()), want)
 
 
 def test_curve_band_height_bound_matches_numpy_and_drops_a_barrier():
@@ -216,3 +219,23 @@ def test_open_beyond_marks_band_cells_where_the_road_goes_on_past_the_line():
     assert out[0, inner].all() and not out[0, (x < -3.5) | (x > 3.5)].any()
     assert not out[2].any() and not out[1].any()                        # the left band: nothing drivable past it
     assert not open_beyond(xyz, band, np.zeros_like(band), fits, 0.6).any()
+
+
+def test_innermost_kernel_matches_numpy():
+    # The compiled innermost (detector's fits, baselines) keeps what np.minimum.at's version kept,
+    # to the bit: float32 and float64 points, bins of one point, points on a bin's edge.
+    from curbnet.stages.fitting import FitConfig, innermost, innermost_numpy
+    rng = np.random.default_rng(31)
+    kept = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 400))
+        xy = rng.normal(0, 15, (n, 2)).astype(np.float32 if trial % 2 else np.float64)
+        xy[: n // 4, 0] = np.round(xy[: n // 4, 0])                       # on the 1 m bins' edges
+        cfg = FitConfig(inner_bin=float(rng.choice([1.0, 2.0, rng.uniform(0.3, 3)])),
+                        inner_keep=float(rng.uniform(0.05, 2)))
+        got = innermost(xy, cfg)
+        assert np.array_equal(got, innermost_numpy(xy, cfg))
+        kept += int(got.sum() < n)
+    assert kept > 250                                                    # the test drops points
+    assert innermost(np.zeros((0, 2)), FitConfig()).shape == (0,)
+    assert innermost(np.ones((3, 2)), FitConfig(inner_keep=0)).all()

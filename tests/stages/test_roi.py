@@ -72,3 +72,6 @@ def test_roi_kernel_matches_the_numpy_box_test():
     want = ((x >= cfg.x_min) & (x <= cfg.x_max) & (y >= cfg.y_min) & (y <= cfg.y_max) & (z >= cfg.z_min)
             & (z <= cfg.z_max) & valid & (x * x + y * y >= cfg.min_range ** 2))
     assert np.array_equal(roi_mask(xyz, valid, cfg), want) and want.any() and not want.all()
+    from curbnet.worker import second_thread
+    assert np.array_equal(roi_mask(xyz, valid, cfg, second_thread()), want)   # in two halves: the same
+    assert np.array_equal(roi_mask(xyz[:1], valid[:1], cfg, second_thread()), want[:1])   # one row
