@@ -127,6 +127,11 @@ def sampled_resid(edges: WindowEdges, s: np.ndarray, c: np.ndarray, cfg: Feature
     return resid[enough], rows[enough]
 
 
+def _with_lines(resid: tuple[np.ndarray, np.ndarray], line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(resid (Q,) m, the line of each): `line_noise`'s inputs from (resid, entries)."""
+    return resid[0], line[resid[1]]
+
+
 def class_edges(edges: WindowEdges, raised: np.ndarray, c: np.ndarray, far: float, rows: np.ndarray | None
                 ) -> np.ndarray:
     """(R,) int64, the entries of rows (None: all) with both a raised-class and an other entry of
@@ -213,9 +218,10 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         with raised_share > 0 the raised side window must hold at least that share of such entries
     road : optional (M,) bool, the ground model's road (without classes): with road_both > 0 a step
         whose both side windows hold that share of it is no curb; unused when `raised` is given
-    noise_ready : optional, called with the lines' noise (L,) m as soon as it is measured (before
-        the peaks; a column pass on another thread waits for it); not called when the search ends
-        before (then the noise is `LineCrossings.noise`, zeros)
+    noise_ready : optional, called with the lines' noise (L,) m as soon as it is measured (with
+        `raised`, right after the prefix sums, so also when the lines hold no class edge; without,
+        before the peaks; a column pass on another thread waits for it); not called when the search
+        ends before (then the noise is `LineCrossings.noise`, zeros)
 
     Returns
     -------
@@ -255,6 +261,15 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         raised = np.zeros(0, bool)
     u, csum = line_sums_kernel(s, same, z, np.abs(p[:, 1]), raised)
     # csum (M+1, 8): the prefix sums, entry-major (columns u, u^2, z, u z, z^2, |y|, raised).
+    line_sigma = None                                           # (L,) m, once measured
+    if noise is None and bounded:
+        # The noise is the line's, not its class edges' (where windows span the face): sampled over
+        # all of it, which needs only the prefix sums, so it is measured first and a column pass
+        # waiting for it on the other thread goes on ~1.5 ms sooner (SemanticKITTI frame, labels).
+        line_sigma = line_noise(*_with_lines(sampled_resid(line_edges, s, csum, cfg, thinned(thin_noise, m)), line),
+                                n_lines)
+        if noise_ready is not None:
+            noise_ready(line_sigma)
     if bounded:
         # With classes, a step can only pass where both kinds lie within side_far: the work is
         # bounded by the class edges, not by the road's area (a wide road holds most cells).
@@ -275,16 +290,13 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         # As computed on the filled entries only: unfilled ones read no step and no road side.
         empty = ~w.enough
         road_after[empty], se[empty], grade[empty] = False, 1.0, 0.0
-    # The road-side fits' residual std of the entries with both windows filled, and those entries.
-    resid = (rl.resid[w.enough], r_all[w.enough])
-    if noise is None and bounded:
-        # The noise is the line's, not its class edges' (where windows span the face).
-        resid = sampled_resid(line_edges, s, csum, cfg, thinned(thin_noise, m))
     if noise is None:
-        line_sigma = line_noise(resid[0], line[resid[1]], n_lines)   # (L,) m
+        if line_sigma is None:
+            # The road-side fits' residual std of the entries with both windows filled, and those entries.
+            line_sigma = line_noise(*_with_lines((rl.resid[w.enough], r_all[w.enough]), line), n_lines)   # (L,) m
+            if noise_ready is not None:
+                noise_ready(line_sigma)
         noise = line_sigma[line]                               # (M,) m per entry
-        if noise_ready is not None:
-            noise_ready(line_sigma)
     else:
         line_sigma = np.zeros(n_lines)
         if callable(noise):
