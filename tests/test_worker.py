@@ -140,3 +140,12 @@ def test_the_feature_stage_runs_its_then_job_once_on_the_worker_or_in_line(threa
     job, fut = worker.deferred(lambda: 8)
     curb_features(scan.xyz, np.zeros_like(on_road), FeatureConfig(), pool=pool, then=job)
     assert fut.result(timeout=10) == 8
+    # Two on-road cells several rows apart: the column job has started before the ring entries
+    # are listed (too few), and it ends too (no wait on the rings' noise), the then job once.
+    few = np.zeros_like(on_road)
+    few[10, 5] = few[14, 9] = True
+    job, fut = worker.deferred(lambda: 9)
+    got = curb_features(scan.xyz, few, FeatureConfig(), pool=pool, then=job)
+    assert fut.result(timeout=10) == 9 and not got.curb.any() and got.cross_xy.shape == (0, 2)
+    if pool is not None:
+        assert pool.submit(lambda: 6).result(timeout=10) == 6

@@ -113,13 +113,6 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     r0 = rows.start or 0
     sub = np.ascontiguousarray(sub)
     sub_xyz = np.ascontiguousarray(xyz[rows])                   # (h, W, 3) m, sensor frame
-    idx, ring_of, ring_col, ring_p = line_entries(sub, sub_xyz, True)   # (M,) cells, rows, columns; (3, M) m
-    if idx.size < 3:
-        if then is not None:
-            then()
-        z2, zi = np.zeros((0, 2)), np.zeros(0, np.int64)
-        return CurbFeatures(np.zeros((h_all, w), bool), np.zeros((h_all, w), bool), np.zeros((h_all, w), bool),
-                            z2, np.zeros(0, bool), zi, zi, np.zeros((h_all, w), bool))
     # The limit factor is read at the lines' entries only (on-road cells; 002: 14k of 87k cells),
     # so each pass computes it (`limit_scale`) at its own: the same cells in another order, the
     # same values. The column pass on the second thread then starts without waiting for the ring
@@ -161,18 +154,33 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
 
     # The column pass needs the rings' noise only at its height limits: on a second thread it
     # does everything before them while the ring pass runs (the kernels release the GIL), and
-    # the rest once the ring pass has measured the noise.
+    # the rest once the ring pass has measured the noise. With classes the noise is ready early
+    # (right after the rings' prefix sums), so the column pass goes first, before this thread
+    # lists the ring entries, and the faces a ring runs along (each a line by itself: no
+    # agreement needed) after it: features 8.94-9.24 -> 8.54-9.20 ms on the SemanticKITTI frame
+    # with labels. Without classes the noise comes after the rings' windows, and that order
+    # measured slower (the hybrid's features 13.1-15.6 -> 13.7-16.9 ms): the faces, if any, go
+    # first and the column pass after the ring entries, as before.
     ring_noise: Future = Future()                               # (h,) m, each ring's noise
     with_columns = cfg.across_rings and h >= 3
-    # Faces a ring runs along (each a line by itself: no agreement needed) go first on the second
-    # thread: the column search then still reaches its height limits no later than the rings' noise
-    # is ready (it waited ~1 ms for it on the SemanticKITTI frame with labels, where the face runs
-    # took the ring thread ~1 ms after the rings).
+    columns_first = with_columns and up is not None
+    column_result = beside(pool, columns) if columns_first else None   # in line: called after the rings
+    idx, ring_of, ring_col, ring_p = line_entries(sub, sub_xyz, True)   # (M,) cells, rows, columns; (3, M) m
+    if idx.size < 3:
+        if column_result is not None and pool is not None:
+            ring_noise.set_result(np.zeros(h))     # as a ring pass that ends early: its result is dropped
+            column_result()
+        if then is not None:
+            then()
+        z2, zi = np.zeros((0, 2)), np.zeros(0, np.int64)
+        return CurbFeatures(np.zeros((h_all, w), bool), np.zeros((h_all, w), bool), np.zeros((h_all, w), bool),
+                            z2, np.zeros(0, bool), zi, zi, np.zeros((h_all, w), bool))
     face_up = up if up is not None or face_raised is None else face_raised[rows].reshape(-1)   # (h*W,) bool
     face_result = (beside(pool, face_runs, ring_p, ring_of, drivable[rows].reshape(-1)[idx],
                           None if face_up is None else face_up[idx], cfg)
                    if drivable is not None and cfg.face_runs else None)   # getter of (R, 2) entry ranges
-    column_result = beside(pool, columns) if with_columns else None   # in line: called after the rings
+    if with_columns and not columns_first:
+        column_result = beside(pool, columns)
     if then is not None and pool is not None:
         pool.submit(then)                   # after the columns: the worker's free time at the end
     try:
