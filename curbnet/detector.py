@@ -393,7 +393,7 @@ class CurbDetector:
                    pool: Executor | None = None) -> np.ndarray:
         """(H, W) bool on-road cells within fit_band_m (or width, m) of a side's fit, inside its band's
         x range and within fit_band_dz of the inliers' height line (bands: `_bands`; pool: a free
-        worker for half the rows)."""
+        worker for half the columns, `curve_band`)."""
         coefs, spans, heights = bands
         return curve_band(xyz, on_road, coefs, spans, self.config.fit_band_m if width is None else width,
                           heights, self.config.fit_band_dz, pool)

@@ -127,11 +127,6 @@ def sampled_resid(edges: WindowEdges, s: np.ndarray, c: np.ndarray, cfg: Feature
     return resid[enough], rows[enough]
 
 
-def _with_lines(resid: tuple[np.ndarray, np.ndarray], line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(resid (Q,) m, the line of each): `line_noise`'s inputs from (resid, entries)."""
-    return resid[0], line[resid[1]]
-
-
 def class_edges(edges: WindowEdges, raised: np.ndarray, c: np.ndarray, far: float, rows: np.ndarray | None
                 ) -> np.ndarray:
     """(R,) int64, the entries of rows (None: all) with both a raised-class and an other entry of
@@ -266,8 +261,8 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
         # The noise is the line's, not its class edges' (where windows span the face): sampled over
         # all of it, which needs only the prefix sums, so it is measured first and a column pass
         # waiting for it on the other thread goes on ~1.5 ms sooner (SemanticKITTI frame, labels).
-        line_sigma = line_noise(*_with_lines(sampled_resid(line_edges, s, csum, cfg, thinned(thin_noise, m)), line),
-                                n_lines)
+        resid, at = sampled_resid(line_edges, s, csum, cfg, thinned(thin_noise, m))   # (Q,) m, entries
+        line_sigma = line_noise(resid, line[at], n_lines)
         if noise_ready is not None:
             noise_ready(line_sigma)
     if bounded:
@@ -293,7 +288,7 @@ def line_candidates(p: np.ndarray, line: np.ndarray, col: np.ndarray, width: int
     if noise is None:
         if line_sigma is None:
             # The road-side fits' residual std of the entries with both windows filled, and those entries.
-            line_sigma = line_noise(*_with_lines((rl.resid[w.enough], r_all[w.enough]), line), n_lines)   # (L,) m
+            line_sigma = line_noise(rl.resid[w.enough], line[r_all[w.enough]], n_lines)   # (L,) m
             if noise_ready is not None:
                 noise_ready(line_sigma)
         noise = line_sigma[line]                               # (M,) m per entry
