@@ -19,8 +19,8 @@ from .errors import CurbnetInputError
 from .heap import retain_freed_memory
 from .stages.features import FeatureConfig, curb_features
 from .classes import GROUND, SIDEWALK
-from .stages.fitting import (FitConfig, curve_band, fit_covariance, height_line, innermost, left_of, open_beyond,
-                             ransac_quadratic)
+from .stages.fitting import (FitConfig, crossing_shares, curve_band, fit_covariance, height_line, innermost, left_of,
+                             open_beyond, ransac_quadratic)
 from .stages.memory import CurbMemory, near_points
 from .stages.queue import CandidateQueue
 from .stages.registration import RegistrationConfig, pose_motion, register, to_cloud
@@ -133,8 +133,23 @@ def foot_weights(feat, column_weight: float) -> np.ndarray:
     A ring grazing a curb beside the ego leaves a hundred foot points on one short stretch, a
     ring crossing it 20 m ahead two or three: by point count the first decides the fit's angle
     alone. So a crossing's foot cells share one unit of weight; feet found along columns (up to a
-    ring gap from the bottom edge) weigh column_weight.
+    ring gap from the bottom edge) weigh column_weight, shared by the column crossings whose feet
+    fall in one COLUMN_CELL_M square. One compiled pass (`fitting.crossing_shares`; on the
+    SemanticKITTI frame 0.11 -> 0.05 ms alone, 0.44 -> 0.19 ms inside the frame's run);
+    `foot_weights_numpy` is its reference, to the bit.
     """
+    foot_cells = np.flatnonzero(feat.foot)                               # (F,) flat cells, ascending
+    out, filled = crossing_shares(np.asarray(feat.cross_cells, np.int64), np.asarray(feat.cross_of, np.int64),
+                                  foot_cells, np.ascontiguousarray(feat.foot_ring).reshape(-1),
+                                  np.ascontiguousarray(feat.cross_xy, dtype=np.float64), float(column_weight),
+                                  COLUMN_CELL_M)
+    if filled != foot_cells.size:   # every foot cell is a crossing's (curb_features)
+        raise RuntimeError(f"{filled} of {foot_cells.size} foot cells belong to a crossing")
+    return out
+
+
+def foot_weights_numpy(feat, column_weight: float) -> np.ndarray:
+    """`foot_weights` in NumPy (the tests' reference)."""
     cells, of = feat.cross_cells, feat.cross_of                          # (K,) flat cells, crossing
     fit = feat.foot.reshape(-1)[cells]
     n = np.bincount(of[fit], minlength=feat.cross_xy.shape[0])           # (P,) foot cells per crossing
@@ -285,8 +300,6 @@ class CurbDetector:
         # The fits (and the queue) use the curb's foot and lower face: its bottom edge in XY.
         cand_xyz = cell_points(scan.xyz, foot).astype(np.float64)                       # (M, 3) m, sensor frame
         cand_w = foot_weights(feat, cfg.column_fit_weight)                                # (M,)
-        if cand_w.size != cand_xyz.shape[0]:   # every foot cell is a crossing's (curb_features)
-            raise RuntimeError(f"{cand_w.size} foot weights for {cand_xyz.shape[0]} foot cells")
         if curb_score is not None:   # evidence: weights normalized per frame (fit_weights)
             cand_w = cand_w * fit_weights(np.asarray(curb_score)[foot], cfg.features.score_weight_floor)
         self.queue.add(cand_xyz, cand_w)

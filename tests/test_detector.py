@@ -379,3 +379,54 @@ def test_fit_band_reaches_beyond_the_inliers_and_keeps_to_their_height():
         assert np.array_equal(band[0], inside) and np.array_equal(band[1], inside)
         assert not band[2].any()                                        # 0.9 m above the feet
     assert DetectorConfig().fit_band_reach_m == 5.0 and DetectorConfig().fit_band_dz == 0.3
+
+
+def test_foot_weights_kernel_matches_numpy():
+    # The compiled shares (one pass) give what the bincount / np.unique version gave, to the bit:
+    # cells two crossings hold (the later one's share), column crossings sharing squares, crossings
+    # whose entries include no foot cell, feet on negative coordinates.
+    from types import SimpleNamespace
+    from curbnet.detector import foot_weights, foot_weights_numpy
+    rng = np.random.default_rng(7)
+    shared = 0
+    for trial in range(200):
+        h, w, p = int(rng.integers(2, 12)), int(rng.integers(5, 60)), int(rng.integers(1, 40))
+        cells = rng.integers(0, h * w, int(rng.integers(1, 200)))          # (K,) may repeat
+        of = np.sort(rng.integers(0, p, cells.size))                        # crossings in order
+        foot = np.zeros(h * w, bool)
+        foot[cells[rng.random(cells.size) < 0.6]] = True
+        if not foot.any():
+            foot[cells[0]] = True
+        ring = foot & (rng.random(h * w) < 0.5)
+        xy = rng.normal(0, 2, (p, 2)) if trial % 3 else np.round(rng.normal(0, 2, (p, 2)) * 2) / 2   # squares' edges
+        feat = SimpleNamespace(cross_cells=cells, cross_of=of, foot=foot.reshape(h, w),
+                               foot_ring=ring.reshape(h, w), cross_xy=xy)
+        weight = float(rng.choice([0.3, 1.0, rng.uniform(0.05, 2)]))
+        got, want = foot_weights(feat, weight), foot_weights_numpy(feat, weight)
+        assert got.shape == want.shape == (int(foot.sum()),)
+        assert np.array_equal(got, want)
+        shared += int(np.unique(cells[foot[cells]]).size < int(foot[cells].sum()))
+    assert shared > 100                                                     # cells held twice occur
+    # A foot cell no crossing holds is a bug upstream: said, not given a weight.
+    bad = SimpleNamespace(cross_cells=np.array([0]), cross_of=np.array([0]), foot=np.array([[True, True]]),
+                          foot_ring=np.zeros((1, 2), bool), cross_xy=np.zeros((1, 2)))
+    with pytest.raises(RuntimeError, match="1 of 2 foot cells"):
+        foot_weights(bad, 0.5)
+
+
+def test_foot_weights_kernel_matches_numpy_on_detected_frames(monkeypatch):
+    # ...and on the crossings of simulated frames (rings and columns), as the detector calls it.
+    import curbnet.detector as det_mod
+    seen = []
+
+    def both(feat, weight):
+        got = det_mod.foot_weights.__wrapped__(feat, weight)
+        assert np.array_equal(got, det_mod.foot_weights_numpy(feat, weight))
+        seen.append(got.size)
+        return got
+    both.__wrapped__ = det_mod.foot_weights
+    monkeypatch.setattr(det_mod, "foot_weights", both)
+    det = CurbDetector()
+    for scan in straight_sequence(4):
+        det.process(scan)
+    assert len(seen) == 4 and min(seen) > 20

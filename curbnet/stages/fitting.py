@@ -102,6 +102,68 @@ def _innermost_kernel(x: np.ndarray, y: np.ndarray, x0, bin_m, keep_m) -> np.nda
     return out
 
 
+@njit(cache=True, nogil=True)
+def crossing_shares(cells: np.ndarray, of: np.ndarray, foot_cells: np.ndarray, foot_ring: np.ndarray,
+                    cross_xy: np.ndarray, column_weight: float, cell_m: float) -> tuple[np.ndarray, int]:
+    """Each foot cell's share of its crossing's weight (detector.foot_weights; foot_weights_numpy
+    in NumPy, to the bit).
+
+    A crossing's n foot cells weigh 1 / n each; a column crossing (no foot on a ring) is further
+    shared by the c column crossings whose feet lie in one cell_m square: column_weight / c. A cell
+    that two crossings hold takes the later one's share.
+
+    Parameters
+    ----------
+    cells, of : (K,) int64, the kept crossings' flat cells and the crossing (0..P-1) of each
+    foot_cells : (F,) int64, the foot image's flat cells, ascending
+    foot_ring : (H*W,) bool, feet on a ring
+    cross_xy : (P, 2) float64 m, each crossing's foot
+
+    Returns
+    -------
+    (F,) float64 shares, and how many foot cells got one (F, unless some foot cell has no crossing)
+    """
+    k_n, p_n, f_n = cells.shape[0], cross_xy.shape[0], foot_cells.shape[0]
+    pos = np.searchsorted(foot_cells, cells)                   # (K,) the foot cell at each entry...
+    n = np.zeros(p_n, dtype=np.int64)                          # (P,) foot cells per crossing
+    on_ring = np.zeros(p_n, dtype=np.bool_)                    # (P,) some foot of it on a ring
+    for k in range(k_n):
+        if pos[k] < f_n and foot_cells[pos[k]] == cells[k]:
+            n[of[k]] += 1
+            on_ring[of[k]] = on_ring[of[k]] or foot_ring[cells[k]]
+        else:
+            pos[k] = -1                                        # ...or none: not a foot cell
+    share = np.empty(p_n)
+    for q in range(p_n):
+        share[q] = 1.0 / max(n[q], 1)
+    # Column crossings: one int64 key per square, from the smallest square of them.
+    c_n = 0
+    kx, ky = np.empty(p_n, dtype=np.int64), np.empty(p_n, dtype=np.int64)
+    for q in range(p_n):
+        if not on_ring[q]:
+            kx[c_n] = np.int64(math.floor(cross_xy[q, 0] / cell_m))
+            ky[c_n] = np.int64(math.floor(cross_xy[q, 1] / cell_m))
+            c_n += 1
+    if c_n:
+        x0, y0 = kx[:c_n].min(), ky[:c_n].min()
+        span = ky[:c_n].max() - y0 + 1
+        key = (kx[:c_n] - x0) * span + (ky[:c_n] - y0)         # (C,) int64
+        ordered = np.sort(key)
+        c = 0
+        for q in range(p_n):
+            if not on_ring[q]:
+                cnt = np.searchsorted(ordered, key[c], side="right") - np.searchsorted(ordered, key[c])
+                share[q] *= column_weight / cnt
+                c += 1
+    out = np.empty(f_n)
+    got = np.zeros(f_n, dtype=np.bool_)
+    for k in range(k_n):                                       # in order: the last entry wins
+        if pos[k] >= 0:
+            out[pos[k]] = share[of[k]]
+            got[pos[k]] = True
+    return out, int(got.sum())
+
+
 def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None = None,
                      extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Robust fit of y = a x^2 + b x + c.
@@ -141,16 +203,29 @@ def ransac_quadratic(xy: np.ndarray, cfg: FitConfig, weights: np.ndarray | None 
     # (K',) weighted inliers of each hypothesis among the scored points (hypothesis_scores).
     score = hypothesis_scores(coef, x[score_idx], y[score_idx], w[score_idx], float(cfg.max_distance))
     best = coef[int(np.argmax(score))]
-    inl = np.abs(np.polyval(best, x) - y) <= cfg.max_distance
+    inl = near_curve(best, x, y, float(cfg.max_distance))
     for _ in range(2):  # refit on the inliers, re-select (weighted least squares)
         if inl.sum() < 3:
             return none
         best = _refit(x[inl], y[inl], w[inl], cfg)
-        inl = np.abs(np.polyval(best, x) - y) <= cfg.max_distance
+        inl = near_curve(best, x, y, float(cfg.max_distance))
     ok = inl.sum() >= cfg.min_inliers and np.ptp(x[inl]) >= cfg.min_extent and w[inl].sum() >= cfg.min_weight
     ok = ok and np.abs(x[inl]).min() <= cfg.max_reach_gap and x[inl].max() >= -cfg.max_behind
     ok = ok and abs(best[0]) <= cfg.max_curvature and abs(best[1]) <= cfg.max_slope
     return (best, inl) if ok else none
+
+
+@njit(cache=True, nogil=True)
+def near_curve(coef: np.ndarray, x: np.ndarray, y: np.ndarray, max_distance: float) -> np.ndarray:
+    """(N,) bool, |f(x) - y| <= max_distance for f(x) = a x^2 + b x + c, coef (3,) (a, b, c) float64 and
+    x, y (N,) float64 m: np.polyval's Horner steps from zero, ((0 x + a) x + b) x + c, so the same
+    bits as np.abs(np.polyval(coef, x) - y) <= max_distance in one pass (3 temporaries fewer)."""
+    a, b, c = coef[0], coef[1], coef[2]
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    for i in range(x.shape[0]):
+        f = ((0.0 * x[i] + a) * x[i] + b) * x[i] + c
+        out[i] = abs(f - y[i]) <= max_distance
+    return out
 
 
 @njit(cache=True)

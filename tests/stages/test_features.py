@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from curbnet.stages.features import FeatureConfig, curb_features, vertical_continuity
 from curbnet.stages.roi import RoiConfig, roi_mask, split_on_off
@@ -366,6 +367,32 @@ def test_spread_cells_marks_on_road_cells_near_marked_ones_only():
     cfg = FeatureConfig(spread_m=0.16)
     assert (spread_cells(xyz, on, feet, None, cfg, cells) == spread_cells(xyz, on, feet, feet, cfg)).all()
     assert (spread_cells(xyz, on, m0, None, cfg, np.zeros(0, np.int64)) == m0).all()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_spread_cells_in_row_halves_match_candidates_then_reach(seed):
+    # spread_cells (kernels.spread_rows, in halves of the rows on a worker or in line) marks what its
+    # candidates followed by their reach marked (spread_cells_reference), to the bit: feet at the
+    # halves' border (reaching both), at the image's edges and across the azimuth wrap, cells on the
+    # ball's surface, cells too high.
+    from concurrent.futures import ThreadPoolExecutor
+    from curbnet.stages.features.curb_foot import spread_cells, spread_cells_reference
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(3, 24)), int(rng.integers(40, 300))
+    xyz = np.zeros((h, w, 3), np.float32)
+    xyz[..., 0] = np.arange(w) * 0.04
+    xyz[..., 1] = np.arange(h)[:, None] * 0.07
+    xyz[..., 2] = rng.normal(0, 0.15, (h, w))
+    on, marked = rng.random((h, w)) < 0.8, rng.random((h, w)) < 0.05
+    feet = marked & (rng.random((h, w)) < 0.5)
+    feet[[0, h // 2, h // 2 - 1, h - 1], [0, w // 2, 3, w - 1]] = True
+    marked |= feet
+    cfg = FeatureConfig(spread_m=float(rng.uniform(0.08, 0.3)), spread_dz=float(rng.uniform(0.05, 0.4)))
+    want = spread_cells_reference(xyz, on, marked, feet, cfg)
+    with ThreadPoolExecutor(1) as pool:
+        got = spread_cells(xyz, on, marked, None, cfg, np.flatnonzero(feet), pool)
+    assert np.array_equal(got, want) and np.array_equal(spread_cells(xyz, on, marked, feet, cfg), want)
+    assert (want & ~marked).sum() > 5                                   # the strip marks cells
 
 
 def test_line_noise_kernel_matches_numpy():

@@ -239,3 +239,21 @@ def test_innermost_kernel_matches_numpy():
     assert kept > 250                                                    # the test drops points
     assert innermost(np.zeros((0, 2)), FitConfig()).shape == (0,)
     assert innermost(np.ones((3, 2)), FitConfig(inner_keep=0)).all()
+
+
+def test_near_curve_matches_polyval():
+    # The compiled inlier test (RANSAC's re-selections) is np.polyval's, to the bit: points on the
+    # band's edges, zero and negative x, zero coefficients, NaN points.
+    from curbnet.stages.fitting import near_curve
+    rng = np.random.default_rng(5)
+    edge = 0
+    for trial in range(300):
+        coef = rng.normal(0, [0.01, 0.2, 5.0]) * (rng.random(3) < 0.8)
+        x = rng.uniform(-30, 30, 500)
+        x[:20] = 0.0
+        y = np.polyval(coef, x) + rng.choice([-0.1, 0.1, 0.0], 500) + rng.normal(0, 0.05, 500) * (rng.random(500) < 0.5)
+        y[::97] = np.nan
+        want = np.abs(np.polyval(coef, x) - y) <= 0.1
+        assert np.array_equal(near_curve(coef, x, y, 0.1), want)
+        edge += int((np.abs(np.abs(np.polyval(coef, x) - y) - 0.1) < 1e-12).sum())
+    assert edge > 1000                                                   # on the band's edge, both ways

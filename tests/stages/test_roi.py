@@ -48,7 +48,7 @@ def test_class_mask_drivable_cells_and_cell_points_match_numpy():
     rng = np.random.default_rng(1)
     labels = rng.integers(0, 256, (6, 40)).astype(np.uint8)
     roi = rng.random((6, 40)) < 0.7
-    for ids in (DRIVABLE_IDS, (GROUND,), (CAR, BUILDINGS, 2)):       # consecutive and scattered ids
+    for ids in (DRIVABLE_IDS, (GROUND,), (CAR, BUILDINGS, 2), (GROUND, SIDEWALK), (CAR, BUILDINGS, 2, 9)):   # consecutive, two / three / four scattered ids
         assert np.array_equal(class_mask(labels, ids), np.isin(labels, ids))
     assert np.array_equal(drivable_cells(labels, roi), roi & np.isin(labels, DRIVABLE_IDS))
     xyz = rng.normal(size=(6, 40, 3)).astype(np.float32)

@@ -246,7 +246,7 @@ def curb_features(xyz: np.ndarray, on_road: np.ndarray, cfg: FeatureConfig,
     seeds = np.unique(np.concatenate([cells[ok & fit], face_cells]))             # (F,) sub cells, ascending
     found = np.zeros((h_all, w), dtype=bool)
     found[rows] = img.reshape(h, w)
-    img = spread_cells(sub_xyz, sub, img.reshape(h, w), None, cfg, seeds).reshape(-1)
+    img = spread_cells(sub_xyz, sub, img.reshape(h, w), None, cfg, seeds, pool).reshape(-1)
     low_ring[cells[ok & fit & from_ring]] = True
     out, foot, foot_ring = (np.zeros((h_all, w), dtype=bool) for _ in range(3))
     out[rows], foot[rows], foot_ring[rows] = img.reshape(h, w), low.reshape(h, w), low_ring.reshape(h, w)

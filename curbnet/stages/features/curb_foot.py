@@ -12,11 +12,13 @@ rings and columns that lie this close to a crossing's feet (`FeatureConfig.sprea
 """
 from __future__ import annotations
 
+from concurrent.futures import Executor
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .kernels import find_feet_kernel, foot_points_kernel, spread_candidates, spread_reach
+from ...worker import in_halves
+from .kernels import find_feet_kernel, foot_points_kernel, spread_candidates, spread_reach, spread_rows
 
 if TYPE_CHECKING:
     from .config import FeatureConfig
@@ -108,7 +110,7 @@ def foot_points(p: np.ndarray, u: np.ndarray, line: np.ndarray, foot: np.ndarray
 
 
 def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet: np.ndarray | None,
-                 cfg: FeatureConfig, feet_cells: np.ndarray | None = None) -> np.ndarray:
+                 cfg: FeatureConfig, feet_cells: np.ndarray | None = None, pool: Executor | None = None) -> np.ndarray:
     """(h, W) bool, the marked cells and the on-road cells within spread_m (XY) and spread_dz
     (height) of a foot (or lower-face) cell.
 
@@ -125,6 +127,8 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     feet_cells : optional (F,) int64, the feet as flat cells, ascending and unique, in place of the
         `feet` image (then None): the feature stage has them (np.nonzero over the KITTI frame's 143k
         cells took 0.3 ms)
+    pool : optional executor with a free worker: the two halves of the rows run side by side
+        (kernels.spread_rows; the same bits as in line)
 
     Returns
     -------
@@ -135,12 +139,33 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     h, w = marked.shape
     # (F,) rows, columns of the feet (few), in row-major order
     fr, fc = np.nonzero(feet) if feet_cells is None else np.divmod(feet_cells, w)
+    # Height scaled so one ball holds both limits: within spread_m in XY and spread_dz in height.
+    kz = cfg.spread_m / max(cfg.spread_dz, 1e-6)
+    at = xyz.reshape(-1, 3)[fr * w + fc].astype(np.float64)     # (F, 3) m, the feet
+    order = np.argsort(at[:, 0], kind="mergesort")
+    fx, fy, fz = at[order, 0].copy(), at[order, 1].copy(), at[order, 2] * kz   # (F,) each, by x
+    out = marked.copy()
+    # In halves of the rows (a foot's reach spans 2 SPREAD_ROWS + 1 of them): 0.73 -> 0.59 ms on
+    # the SemanticKITTI frame (gt), where the worker is free once the road angles are done.
+    in_halves(pool, 0, h, spread_rows, np.asarray(fr, np.int64), np.asarray(fc, np.int64), fx, fy, fz,
+              np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), np.ascontiguousarray(marked), float(kz),
+              float(cfg.spread_m), SPREAD_ROWS, SPREAD_COLS, out)
+    return out
+
+
+def spread_cells_reference(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet: np.ndarray,
+                           cfg: FeatureConfig) -> np.ndarray:
+    """`spread_cells` as its candidates (spread_candidates) and then their reach (spread_reach): the
+    tests' reference."""
+    if cfg.spread_m <= 0 or not feet.any():
+        return marked
+    h, w = marked.shape
+    fr, fc = np.nonzero(feet)
     # (C,) flat cells within the search, ascending: on-road, not yet marked (spread_candidates_numpy).
     cand = spread_candidates(fr, fc, np.ascontiguousarray(on_road), np.ascontiguousarray(marked), SPREAD_ROWS,
                              SPREAD_COLS)
     if cand.size == 0:
         return marked
-    # Height scaled so one ball holds both limits: within spread_m in XY and spread_dz in height.
     k = np.array([1.0, 1.0, cfg.spread_m / max(cfg.spread_dz, 1e-6)])
     flat = xyz.reshape(-1, 3)
     # (C,) bool, some foot within the ball (a KD-tree's answer, kernels.spread_reach: faster for few feet)

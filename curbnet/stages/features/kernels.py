@@ -487,8 +487,9 @@ def spread_candidates(fr: np.ndarray, fc: np.ndarray, on_road: np.ndarray, marke
                       cols: int) -> np.ndarray:
     """(C,) int64 flat cells, ascending, within +-rows rings and +-cols columns (azimuth wrapping) of
     the feet (fr, fc) (F,) int64, on-road and not marked (on_road, marked (h, W) bool): what
-    np.unique over every foot's (2 rows + 1) (2 cols + 1) cells, filtered, gave (curb_foot.spread_cells),
-    without the sort: the cells are flagged in the image and read back in order.
+    np.unique over every foot's (2 rows + 1) (2 cols + 1) cells, filtered, gave
+    (curb_foot.spread_cells_reference), without the sort: the cells are flagged in the image and read
+    back in order.
     """
     h, w = on_road.shape
     near = np.zeros((h, w), dtype=np.bool_)
@@ -512,6 +513,39 @@ def spread_candidates(fr: np.ndarray, fc: np.ndarray, on_road: np.ndarray, marke
     return out
 
 
+@njit(cache=True, nogil=True)
+def spread_rows(fr: np.ndarray, fc: np.ndarray, fx: np.ndarray, fy: np.ndarray, fz: np.ndarray, xyz: np.ndarray,
+                on_road: np.ndarray, marked: np.ndarray, kz: float, radius: float, rows: int, cols: int,
+                out: np.ndarray, r0: int, r1: int) -> None:
+    """Rows r0..r1-1 of out (h, W) bool: True at the on-road, unmarked cells within +-rows rings and
+    +-cols columns (azimuth wrapping) of a foot (fr, fc) (F,) int64 and within radius of one foot's
+    point (fx, fy, fz) (F,) float64, sorted by fx, z scaled by kz; other cells are left as they are.
+
+    What spread_candidates followed by spread_reach gave (curb_foot.spread_cells_reference), to the
+    bit, row range by row range: with a free worker the two halves of the rows run side by side.
+    xyz (h, W, 3) float32 m, sensor frame.
+    """
+    w = on_road.shape[1]
+    near = np.zeros((max(r1 - r0, 0), w), dtype=np.bool_)
+    for k in range(fr.shape[0]):
+        for r in range(max(fr[k] - rows, r0), min(fr[k] + rows + 1, r1)):
+            for dc in range(-cols, cols + 1):
+                near[r - r0, (fc[k] + dc) % w] = True
+    n_f = fx.shape[0]
+    reach = radius * (1.0 + 1e-6) + 1e-12                      # m, as spread_reach's cut
+    for r in range(r0, r1):
+        for c in range(w):
+            if near[r - r0, c] and on_road[r, c] and not marked[r, c]:
+                cx, cy = np.float64(xyz[r, c, 0]) * 1.0, np.float64(xyz[r, c, 1]) * 1.0
+                cz = np.float64(xyz[r, c, 2]) * kz
+                j = np.searchsorted(fx, cx - reach)
+                while j < n_f and fx[j] <= cx + reach:
+                    if within_ball(cx - fx[j], cy - fy[j], cz - fz[j], radius):
+                        out[r, c] = True
+                        break
+                    j += 1
+
+
 @njit(inline="always")
 def within_ball(dx: float, dy: float, dz: float, radius: float) -> bool:
     """|(dx, dy, dz)| <= radius with scipy cKDTree's arithmetic: d^2 = (0 + dx^2) + dy^2 + dz^2, then sqrt
@@ -526,8 +560,8 @@ def within_ball(dx: float, dy: float, dz: float, radius: float) -> bool:
 @njit(cache=True, nogil=True)
 def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarray:
     """(C,) bool: some point of feet (F, 3) float64 lies within radius (m) of each point of cand (C, 3)
-    float64, both in curb_foot.spread_cells' scaled metres. What scipy's cKDTree nearest-neighbour
-    query followed by `d <= radius` gave, with its arithmetic (d^2 = (0 + dx^2) + dy^2 + dz^2, then
+    float64, both in curb_foot.spread_cells_reference's scaled metres. What scipy's cKDTree
+    nearest-neighbour query followed by `d <= radius` gave, with its arithmetic (d^2 = (0 + dx^2) + dy^2 + dz^2, then
     sqrt): the feet sorted by x, each candidate's search is cut to the feet within radius in x.
 
     On the KITTI frame's 351 feet and 4369 candidates, cKDTree's query took 3.8-4.0 ms (about 0.9 us
