@@ -41,11 +41,13 @@ def beside(pool: Executor | None, fn: Callable[..., T], *args) -> Callable[[], T
     return pool.submit(fn, *args).result
 
 
-def in_halves(pool: Executor | None, start: int, stop: int, fn: Callable[..., object], *args) -> None:
-    """fn(*args, start, mid) and fn(*args, mid, stop), mid halfway: the second on the pool beside the
-    first (both in line without one). For kernels over independent rows or columns that release
-    the GIL and write disjoint parts of their outputs: the same bits as fn(*args, start, stop)."""
-    mid = start + (stop - start) // 2
+def in_halves(pool: Executor | None, start: int, stop: int, fn: Callable[..., object], *args,
+              mid: int | None = None) -> None:
+    """fn(*args, start, mid) and fn(*args, mid, stop), mid halfway unless given (where the work is
+    split evenly): the second on the pool beside the first (both in line without one). For kernels
+    over independent rows or columns that release the GIL and write disjoint parts of their
+    outputs: the same bits as fn(*args, start, stop)."""
+    mid = start + (stop - start) // 2 if mid is None else min(max(int(mid), start), stop)
     rest = beside(pool, fn, *args, mid, stop)
     fn(*args, start, mid)
     rest()

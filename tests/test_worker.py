@@ -149,3 +149,21 @@ def test_the_feature_stage_runs_its_then_job_once_on_the_worker_or_in_line(threa
     assert fut.result(timeout=10) == 9 and not got.curb.any() and got.cross_xy.shape == (0, 2)
     if pool is not None:
         assert pool.submit(lambda: 6).result(timeout=10) == 6
+
+
+def test_in_halves_at_any_split_writes_what_one_pass_writes():
+    # The split (halfway, or given: where the work divides evenly) changes only who writes which rows.
+    from curbnet.worker import in_halves, second_thread
+    seen = []
+
+    def fill(out, r0, r1):
+        seen.append((r0, r1))
+        out[r0:r1] = np.arange(r0, r1) * 2 + 1
+
+    for mid in (None, 0, 3, 9, 10, -5, 99):
+        for pool in (None, second_thread()):
+            out, seen[:] = np.zeros(10, np.int64), []
+            in_halves(pool, 0, 10, fill, out, mid=mid)
+            assert np.array_equal(out, np.arange(10) * 2 + 1)
+            cut = 5 if mid is None else min(max(mid, 0), 10)
+            assert sorted(seen) == [(0, cut), (cut, 10)]

@@ -145,11 +145,12 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     order = np.argsort(at[:, 0], kind="mergesort")
     fx, fy, fz = at[order, 0].copy(), at[order, 1].copy(), at[order, 2] * kz   # (F,) each, by x
     out = marked.copy()
-    # In halves of the rows (a foot's reach spans 2 SPREAD_ROWS + 1 of them): 0.73 -> 0.59 ms on
-    # the SemanticKITTI frame (gt), where the worker is free once the road angles are done.
+    # In two parts of the rows, split at the middle foot (the near rings, at the bottom, hold most
+    # of them): 0.73 -> 0.59 ms on the SemanticKITTI frame (gt), where the worker is free once the
+    # road angles are done.
     in_halves(pool, 0, h, spread_rows, np.asarray(fr, np.int64), np.asarray(fc, np.int64), fx, fy, fz,
               np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), np.ascontiguousarray(marked), float(kz),
-              float(cfg.spread_m), SPREAD_ROWS, SPREAD_COLS, out)
+              float(cfg.spread_m), SPREAD_ROWS, SPREAD_COLS, out, mid=int(fr[fr.size // 2]))
     return out
 
 
