@@ -44,13 +44,22 @@ def beside(pool: Executor | None, fn: Callable[..., T], *args) -> Callable[[], T
 def in_halves(pool: Executor | None, start: int, stop: int, fn: Callable[..., object], *args,
               mid: int | None = None) -> None:
     """fn(*args, start, mid) and fn(*args, mid, stop), mid halfway unless given (where the work is
-    split evenly): the second on the pool beside the first (both in line without one). For kernels
-    over independent rows or columns that release the GIL and write disjoint parts of their
-    outputs: the same bits as fn(*args, start, stop)."""
+    split evenly): the second on the pool beside the first, or here after it if the pool has not
+    started it by then; without a pool fn(*args, start, stop) in line. For kernels over independent
+    rows or columns that release the GIL and write disjoint parts of their outputs: the same bits
+    as fn(*args, start, stop)."""
     mid = start + (stop - start) // 2 if mid is None else min(max(int(mid), start), stop)
-    rest = beside(pool, fn, *args, mid, stop)
+    if pool is None:
+        fn(*args, start, stop)
+        return
+    rest = pool.submit(fn, *args, mid, stop)
     fn(*args, start, mid)
-    rest()
+    # A worker still busy with earlier work has not started the second half: it is done here
+    # instead of waited for (the curb strip after the road angles, in a slow frame).
+    if rest.cancel():
+        fn(*args, mid, stop)
+    else:
+        rest.result()
 
 
 def deferred(fn: Callable[..., T], *args) -> tuple[Callable[[], None], Future]:

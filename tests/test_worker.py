@@ -166,4 +166,15 @@ def test_in_halves_at_any_split_writes_what_one_pass_writes():
             in_halves(pool, 0, 10, fill, out, mid=mid)
             assert np.array_equal(out, np.arange(10) * 2 + 1)
             cut = 5 if mid is None else min(max(mid, 0), 10)
-            assert sorted(seen) == [(0, cut), (cut, 10)]
+            assert sorted(seen) == ([(0, 10)] if pool is None else [(0, cut), (cut, 10)])
+    # A busy worker: the second half is done here, once, and the worker's later work is unaffected.
+    import threading
+    gate, out = threading.Event(), np.zeros(10, np.int64)
+    pool = second_thread()
+    busy = pool.submit(gate.wait, 5)
+    seen[:] = []
+    in_halves(pool, 0, 10, fill, out, mid=4)
+    assert np.array_equal(out, np.arange(10) * 2 + 1) and sorted(seen) == [(0, 4), (4, 10)]
+    assert not busy.done()
+    gate.set()
+    assert busy.result() is True and seen == [(0, 4), (4, 10)]            # the cancelled half never ran
