@@ -138,8 +138,8 @@ fitting:  # FitConfig (curbnet.stages.fitting)
   iterations: 100  # RANSAC hypotheses per side
   max_distance: 0.1  # m, |y - f(x)| of an inlier
   min_inliers: 10  # points, fewer inliers: no fit
-  min_weight: 3.0  # the inliers' weights sum to at least this (with weights per crossing: crossings)
-  min_extent: 2.0  # m, inliers must span at least this much in x
+  min_weight: 2.0  # the inliers' weights sum to at least this (with weights per crossing: crossings)
+  min_extent: 1.5  # m, inliers must span at least this much in x (2.0 / 1.5 chosen on 002 00-49 and the tuning streets from 3.0 / 2.0: a curb seen 2 m long behind the ego at a standstill fits; docs/results.md, issue 12)
   max_reach_gap: 30.0  # m, some inlier lies within this |x| of the ego (a quadratic from points far behind or ahead only extrapolates badly to the ego)
   max_behind: 30.0  # m, the inliers reach at least to x = -max_behind: a curb seen only behind (often a corner's) says little about the road ahead
   curvature_std: 0.001  # 1/m, zero-mean prior std of a in the final refit, so short far stretches do not bend the fit (0: off)

@@ -26,8 +26,10 @@ class FitConfig:
     iterations: int = 100         # RANSAC hypotheses per side
     max_distance: float = 0.1     # m, |y - f(x)| of an inlier
     min_inliers: int = 10         # points, fewer inliers: no fit
-    min_weight: float = 3.0       # the inliers' weights sum to at least this (with weights per crossing: crossings)
-    min_extent: float = 2.0       # m, inliers must span at least this much in x
+    min_weight: float = 2.0       # the inliers' weights sum to at least this (with weights per crossing: crossings)
+    min_extent: float = 1.5       # m, inliers must span at least this much in x (2.0 / 1.5 chosen on 002 00-49
+                                  # and the tuning streets from 3.0 / 2.0: a curb seen 2 m long behind the
+                                  # ego at a standstill fits; docs/results.md, issue 12)
     max_reach_gap: float = 30.0   # m, some inlier lies within this |x| of the ego (a quadratic from
                                   # points far behind or ahead only extrapolates badly to the ego)
     max_behind: float = 30.0       # m, the inliers reach at least to x = -max_behind: a curb seen only

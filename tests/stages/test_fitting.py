@@ -36,8 +36,11 @@ def test_rejects_too_few_and_implausible():
     tight = _points(a=0.2, c=0.0, outliers=0)[0]      # radius ~2.5 m: not a road curb
     coef, _ = ransac_quadratic(tight, FitConfig())
     assert np.isnan(coef).all()
-    short = np.column_stack([np.linspace(0, 1.5, 100), np.full(100, 5.0)])   # 1.5 m long only
+    reach = FitConfig().min_extent                   # m (1.5)
+    short = np.column_stack([np.linspace(0, 0.8 * reach, 100), np.full(100, 5.0)])   # 1.2 m long only
     assert np.isnan(ransac_quadratic(short, FitConfig())[0]).all()
+    long_enough = np.column_stack([np.linspace(0, 1.1 * reach, 100), np.full(100, 5.0)])
+    assert np.isfinite(ransac_quadratic(long_enough, FitConfig())[0]).all()
     light = _points(n=60, outliers=0)[0]
     assert np.isnan(ransac_quadratic(light, FitConfig(min_weight=3.0), np.full(60, 0.01))[0]).all()   # 0.6 crossings
     assert np.isnan(ransac_quadratic(np.zeros((0, 2)), FitConfig())[0]).all()

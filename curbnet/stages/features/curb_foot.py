@@ -146,8 +146,9 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     fx, fy, fz = at[order, 0].copy(), at[order, 1].copy(), at[order, 2] * kz   # (F,) each, by x
     out = marked.copy()
     # In two parts of the rows, split at the middle foot (the near rings, at the bottom, hold most
-    # of them): 0.73 -> 0.59 ms on the SemanticKITTI frame (gt), where the worker is free once the
-    # road angles are done.
+    # of them; halfway down the rows the worker's part took 2.5x this thread's): on the
+    # SemanticKITTI frame (gt) 0.73 ms in line, 0.59 in halves, 0.40 split at the middle foot, where
+    # the worker is free once the road angles are done.
     in_halves(pool, 0, h, spread_rows, np.asarray(fr, np.int64), np.asarray(fc, np.int64), fx, fy, fz,
               np.ascontiguousarray(xyz), np.ascontiguousarray(on_road), np.ascontiguousarray(marked), float(kz),
               float(cfg.spread_m), SPREAD_ROWS, SPREAD_COLS, out, mid=int(fr[fr.size // 2]))
