@@ -111,16 +111,20 @@ def test_detector_on_parked_cars_and_a_cross_street():
     """A synthetic street: the left curb hidden behind a row of parked vans, then a cross street.
 
     The vans are 3 m tall: behind 1.5 m cars the detector keeps the left curb to the cross street
-    (measured 2026-12-17, on the code of 97e7d2b too), so they no longer hide it."""
+    (measured 2026-12-17, on the code of 97e7d2b too), so they no longer hide it. Behind the vans
+    it still fits the stretch it saw before them, behind the car, until that stretch is 30 m back
+    (`fitting.max_behind`; with the fit gates of 2026-12-18 evening a 1.5 m stretch of weight 2
+    fits): so the row runs 47 m and the cross street comes after it (at 40 m it came in the frame
+    the curb was lost)."""
     from synthetic_scan import make_scan
     from curbnet.detector import CurbDetector
     det, mon, got = CurbDetector(), HazardMonitor(), []
-    for k in range(34):
+    for k in range(46):
         s = 1.0 * k                                                   # m travelled (10 m/s, 10 Hz)
         pose = np.eye(4)
         pose[0, 3] = s
-        cars = tuple((x0 - s, x0 - s + 4.5, 3.2, 4.9, 3.0) for x0 in np.arange(8.0, 45.0, 5.0))
-        scan = make_scan(cars=cars, cross_street=(40.0 - s, 52.0 - s), timestamp=0.1 * k, pose=pose, name=f"{k:03d}", seed=k)
+        cars = tuple((x0 - s, x0 - s + 4.5, 3.2, 4.9, 3.0) for x0 in np.arange(8.0, 55.0, 5.0))
+        scan = make_scan(cars=cars, cross_street=(55.0 - s, 67.0 - s), timestamp=0.1 * k, pose=pose, name=f"{k:03d}", seed=k)
         got += [(k, kind, side) for kind, side, _ in mon.update(det.process(scan))]
     kinds = [(kind, side) for _, kind, side in got]
     assert kinds.count(("curb_lost", "left")) == 1, got
