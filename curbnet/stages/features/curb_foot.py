@@ -143,7 +143,7 @@ def spread_cells(xyz: np.ndarray, on_road: np.ndarray, marked: np.ndarray, feet:
     kz = cfg.spread_m / max(cfg.spread_dz, 1e-6)
     at = xyz.reshape(-1, 3)[fr * w + fc].astype(np.float64)     # (F, 3) m, the feet
     order = np.argsort(at[:, 0], kind="mergesort")
-    fx, fy, fz = at[order, 0].copy(), at[order, 1].copy(), at[order, 2] * kz   # (F,) each, by x
+    fx, fy, fz = at[order, 0], at[order, 1], at[order, 2] * kz   # (F,) each, by x (new arrays)
     out = marked.copy()
     # In two parts of the rows, split at the middle foot (the near rings, at the bottom, hold most
     # of them; halfway down the rows the worker's part took 2.5x this thread's): on the

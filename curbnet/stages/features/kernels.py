@@ -531,19 +531,12 @@ def spread_rows(fr: np.ndarray, fc: np.ndarray, fx: np.ndarray, fy: np.ndarray, 
         for r in range(max(fr[k] - rows, r0), min(fr[k] + rows + 1, r1)):
             for dc in range(-cols, cols + 1):
                 near[r - r0, (fc[k] + dc) % w] = True
-    n_f = fx.shape[0]
-    reach = radius * (1.0 + 1e-6) + 1e-12                      # m, as spread_reach's cut
     for r in range(r0, r1):
         for c in range(w):
             if near[r - r0, c] and on_road[r, c] and not marked[r, c]:
                 cx, cy = np.float64(xyz[r, c, 0]) * 1.0, np.float64(xyz[r, c, 1]) * 1.0
-                cz = np.float64(xyz[r, c, 2]) * kz
-                j = np.searchsorted(fx, cx - reach)
-                while j < n_f and fx[j] <= cx + reach:
-                    if within_ball(cx - fx[j], cy - fy[j], cz - fz[j], radius):
-                        out[r, c] = True
-                        break
-                    j += 1
+                if _foot_within(fx, fy, fz, cx, cy, np.float64(xyz[r, c, 2]) * kz, radius):
+                    out[r, c] = True
 
 
 @njit(inline="always")
@@ -576,16 +569,23 @@ def spread_reach(feet: np.ndarray, cand: np.ndarray, radius: float) -> np.ndarra
     fx = feet[order, 0].copy()
     fy = feet[order, 1].copy()
     fz = feet[order, 2].copy()
-    reach = radius * (1.0 + 1e-6) + 1e-12                      # m, a generous cut: |dx| <= d
     for k in range(n_c):
-        cx, cy, cz = cand[k, 0], cand[k, 1], cand[k, 2]
-        j = np.searchsorted(fx, cx - reach)
-        while j < n_f and fx[j] <= cx + reach:
-            if within_ball(cx - fx[j], cy - fy[j], cz - fz[j], radius):
-                out[k] = True
-                break
-            j += 1
+        out[k] = _foot_within(fx, fy, fz, cand[k, 0], cand[k, 1], cand[k, 2], radius)
     return out
+
+
+@njit(inline="always")
+def _foot_within(fx: np.ndarray, fy: np.ndarray, fz: np.ndarray, cx: float, cy: float, cz: float,
+                 radius: float) -> bool:
+    """Some foot (fx, fy, fz) (F,) float64, sorted by fx, lies within radius (within_ball) of
+    (cx, cy, cz): the search is cut to the feet within a generous radius in x (|dx| <= d)."""
+    reach = radius * (1.0 + 1e-6) + 1e-12                      # m
+    j = np.searchsorted(fx, cx - reach)
+    while j < fx.shape[0] and fx[j] <= cx + reach:
+        if within_ball(cx - fx[j], cy - fy[j], cz - fz[j], radius):
+            return True
+        j += 1
+    return False
 
 
 @njit(cache=True, nogil=True)
